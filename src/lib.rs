@@ -15,6 +15,10 @@
 #![warn(missing_docs)]
 
 pub mod config;
+pub mod mission;
+pub mod optim;
 pub mod physics;
+#[cfg(feature = "runtime")]
+pub mod runtime;
 
 pub use physics::dynamics::{Aircraft, Control, FlightModel, State};

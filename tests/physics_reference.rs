@@ -34,7 +34,13 @@ fn eq7_right_hand_sides_and_powers_match_reference() {
         let rate = m.rates(&x, &u).to_array();
         let want = arr::<6>(&case["state_rate"]);
         for i in 0..6 {
-            assert_close(want[i], rate[i], 1e-9, 1e-12, &format!("case {k} rate[{i}]"));
+            assert_close(
+                want[i],
+                rate[i],
+                1e-9,
+                1e-12,
+                &format!("case {k} rate[{i}]"),
+            );
         }
         let p = m.powers(&x, &u, sun, i1);
         let wp = arr::<4>(&case["p_sun_w_p_thrust_w_p_wind_w_p_drag_w"]);
@@ -87,14 +93,32 @@ fn paper_sun_model_matches_reference() {
         let hour = row["hour"].as_f64().unwrap();
         let s = paper_sun(45.0, nd, hour);
         let label = format!("nd {nd} hour {hour}");
-        assert_close(row["I0"].as_f64().unwrap(), s.irradiance_w_m2, 1e-9, 1e-9, &label);
-        assert_close(row["beta_deg"].as_f64().unwrap(), s.elevation_rad().to_degrees(), 1e-9, 1e-7, &label);
+        assert_close(
+            row["I0"].as_f64().unwrap(),
+            s.irradiance_w_m2,
+            1e-9,
+            1e-9,
+            &label,
+        );
+        assert_close(
+            row["beta_deg"].as_f64().unwrap(),
+            s.elevation_rad().to_degrees(),
+            1e-9,
+            1e-7,
+            &label,
+        );
         let got = s.dir_wind_frame(0.0);
         let want = arr::<3>(&row["n_s"]);
         for i in 0..3 {
             assert_close(want[i], got[i], 1e-9, 1e-9, &format!("{label} n_s[{i}]"));
         }
         let a = Aircraft::paper();
-        assert_close(row["I1_table1"].as_f64().unwrap(), a.solar.i1_w(s.irradiance_w_m2, a.wing_area_m2), 1e-9, 1e-9, &label);
+        assert_close(
+            row["I1_table1"].as_f64().unwrap(),
+            a.solar.i1_w(s.irradiance_w_m2, a.wing_area_m2),
+            1e-9,
+            1e-9,
+            &label,
+        );
     }
 }

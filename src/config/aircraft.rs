@@ -99,18 +99,48 @@ impl AircraftFile {
         c.range("bank_max_deg", self.bank_max_deg, 5.0, 85.0, " deg")?;
         c.range("v_min_mps", self.v_min_mps, 1.0, 100.0, " m/s")?;
         c.range("thrust_max_n", self.thrust_max_n, 0.0, 1000.0, " N")?;
-        c.range("lift_slope_per_rad", self.lift_slope_per_rad, 1.0, 7.0, " /rad")?;
-        c.range("alpha_zero_lift_deg", self.alpha_zero_lift_deg, -10.0, 5.0, " deg")?;
+        c.range(
+            "lift_slope_per_rad",
+            self.lift_slope_per_rad,
+            1.0,
+            7.0,
+            " /rad",
+        )?;
+        c.range(
+            "alpha_zero_lift_deg",
+            self.alpha_zero_lift_deg,
+            -10.0,
+            5.0,
+            " deg",
+        )?;
         c.range("solar.eta_sc", self.solar.eta_sc, 0.0, 1.0, "")?;
         c.range("solar.eta_asc", self.solar.eta_asc, 0.0, 1.0, "")?;
         c.range("solar.eta_m", self.solar.eta_m, 0.01, 1.0, "")?;
         c.range("solar.eta_t", self.solar.eta_t, 0.01, 1.0, "")?;
         let p = &self.power_system;
-        c.range("power_system.kappa_bat_wh_per_kg", p.kappa_bat_wh_per_kg, 10.0, 1000.0, " Wh/kg")?;
+        c.range(
+            "power_system.kappa_bat_wh_per_kg",
+            p.kappa_bat_wh_per_kg,
+            10.0,
+            1000.0,
+            " Wh/kg",
+        )?;
         c.range("power_system.xi_t", p.xi_t, 0.1, 20.0, "")?;
-        c.range("power_system.sigma_t_w_per_kg", p.sigma_t_w_per_kg, 10.0, 10000.0, " W/kg")?;
+        c.range(
+            "power_system.sigma_t_w_per_kg",
+            p.sigma_t_w_per_kg,
+            10.0,
+            10000.0,
+            " W/kg",
+        )?;
         c.range("power_system.m_sp0_kg", p.m_sp0_kg, 0.0, 50.0, " kg")?;
-        c.range("power_system.battery_wh", p.battery_wh, 0.0, 100000.0, " Wh")?;
+        c.range(
+            "power_system.battery_wh",
+            p.battery_wh,
+            0.0,
+            100000.0,
+            " Wh",
+        )?;
         Ok(())
     }
 
@@ -162,6 +192,9 @@ pub fn from_str(name: &str, text: &str) -> Result<AircraftFile, ConfigError> {
 pub fn load_or_default(path: Option<&Path>) -> Result<AircraftFile, ConfigError> {
     match path {
         Some(p) => load(p),
-        None => from_str("params/aircraft/paper_glider.toml (embedded)", PAPER_GLIDER_TOML),
+        None => from_str(
+            "params/aircraft/paper_glider.toml (embedded)",
+            PAPER_GLIDER_TOML,
+        ),
     }
 }

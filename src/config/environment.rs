@@ -133,9 +133,9 @@ impl EnvironmentFile {
         c.range("wind.h_floor_m", w.h_floor_m, 0.01, 10.0, " m")?;
         match w.model {
             WindModel::PowerLaw => {
-                let p = w
-                    .exponent
-                    .ok_or_else(|| c.invalid("wind.exponent", "required for model = \"power_law\""))?;
+                let p = w.exponent.ok_or_else(|| {
+                    c.invalid("wind.exponent", "required for model = \"power_law\"")
+                })?;
                 c.range("wind.exponent", p, 0.01, 2.0, "")?;
             }
             WindModel::Log => {
@@ -159,7 +159,10 @@ impl EnvironmentFile {
         c.range("site.attenuation", s.attenuation, 0.0, 1.0, "")?;
         if let Some(u) = &s.utc {
             if crate::physics::ephemeris::parse_utc_iso8601(u).is_none() {
-                return Err(c.invalid("site.utc", format!("`{u}` is not an ISO 8601 UTC time like 2026-06-29T18:00:00Z")));
+                return Err(c.invalid(
+                    "site.utc",
+                    format!("`{u}` is not an ISO 8601 UTC time like 2026-06-29T18:00:00Z"),
+                ));
             }
         }
         Ok(())
@@ -208,6 +211,9 @@ pub fn from_str(name: &str, text: &str) -> Result<EnvironmentFile, ConfigError> 
 pub fn load_or_default(path: Option<&Path>) -> Result<EnvironmentFile, ConfigError> {
     match path {
         Some(p) => load(p),
-        None => from_str("params/environment/paper_dusk.toml (embedded)", PAPER_DUSK_TOML),
+        None => from_str(
+            "params/environment/paper_dusk.toml (embedded)",
+            PAPER_DUSK_TOML,
+        ),
     }
 }

@@ -165,11 +165,11 @@ impl FileKind {
 
 /// Load and validate a parameter file of any kind; returns a one-line description.
 pub fn check_file(path: &Path, kind: Option<FileKind>) -> Result<String, ConfigError> {
-    let kind = kind
-        .or_else(|| FileKind::from_path(path))
-        .ok_or_else(|| ConfigError::UnknownKind {
-            path: path.to_path_buf(),
-        })?;
+    let kind =
+        kind.or_else(|| FileKind::from_path(path))
+            .ok_or_else(|| ConfigError::UnknownKind {
+                path: path.to_path_buf(),
+            })?;
     Ok(match kind {
         FileKind::Aircraft => format!("aircraft `{}`", aircraft::load(path)?.name),
         FileKind::Environment => format!("environment `{}`", environment::load(path)?.name),

@@ -208,14 +208,8 @@ impl FlightModel {
     /// Lift, drag and wind at a state and control (eqs. 1, 6).
     pub fn forces<S: Scalar>(&self, x: &State<S>, u: &Control<S>) -> Forces<S> {
         let a = &self.aircraft;
-        let (lift_n, drag_n) = lift_drag_n(
-            self.rho_kg_m3,
-            a.wing_area_m2,
-            a.cd0,
-            a.k_d,
-            x.v_mps,
-            u.cl,
-        );
+        let (lift_n, drag_n) =
+            lift_drag_n(self.rho_kg_m3, a.wing_area_m2, a.cd0, a.k_d, x.v_mps, u.cl);
         let (wind_mps, wind_gradient_per_s) = self.wind.speed_and_gradient(x.h_m);
         Forces {
             lift_n,

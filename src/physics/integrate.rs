@@ -7,7 +7,11 @@ use super::Scalar;
 
 /// One RK4 step of `dx/dt = f(x)` with step `dt` (eq. 34):
 /// `x+ = x + (k1 + 2 k2 + 2 k3 + k4) dt / 6`.
-pub fn rk4_step<S: Scalar, const N: usize>(f: impl Fn(&[S; N]) -> [S; N], x: &[S; N], dt: S) -> [S; N] {
+pub fn rk4_step<S: Scalar, const N: usize>(
+    f: impl Fn(&[S; N]) -> [S; N],
+    x: &[S; N],
+    dt: S,
+) -> [S; N] {
     let add = |a: &[S; N], k: &[S; N], s: S| -> [S; N] {
         let mut out = *a;
         for i in 0..N {

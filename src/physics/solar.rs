@@ -103,7 +103,10 @@ mod tests {
 
     #[test]
     fn zero_below_horizon_or_behind_panel() {
-        assert_eq!(solar_power_w(100.0, [0.0, 0.6, -0.8], 0.0f64, 0.0, 0.0), 0.0);
+        assert_eq!(
+            solar_power_w(100.0, [0.0, 0.6, -0.8], 0.0f64, 0.0, 0.0),
+            0.0
+        );
         // Sun up, wing rolled so its normal points away from the sun.
         let s = [0.0, 0.995, 0.0998];
         let p = solar_power_w(100.0, s, 0.0f64, 0.0, 1.5);

@@ -1,0 +1,13 @@
+//! One file per subcommand; each owns its `Args` and `run`.
+pub mod attitude_map;
+pub mod bench;
+pub mod companion;
+pub mod day;
+pub mod demo;
+pub mod log;
+pub mod mission;
+pub mod optimize;
+pub mod params;
+pub mod size;
+pub mod study;
+pub mod sun;

@@ -1,0 +1,1 @@
+//! Placeholder: the mission-analysis issue fills this module.

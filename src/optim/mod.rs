@@ -1,0 +1,1 @@
+//! Placeholder: the optimiser issue fills this module.
