@@ -17,6 +17,7 @@
 //! (`shared/paper/000_061b4c707239f399.txt`), equation numbers as printed there.
 
 pub mod aero;
+pub mod attitude;
 pub mod battery;
 pub mod constants;
 pub mod dynamics;
