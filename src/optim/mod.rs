@@ -1,1 +1,611 @@
-//! Placeholder: the optimiser issue fills this module.
+//! The on-board cycle optimiser: the energy-optimal periodic dynamic-soaring loiter cycle
+//! (paper section 4.1, eqs. 32-36), by SQP whose QP subproblems Clarabel solves.
+//!
+//! # Problem
+//! State `x = [V, psi, gamma, h, x, y]`, controls `u = [mu, C_L, T]` piecewise constant on `M`
+//! intervals, free cycle time `t_f`. Dynamics eq. 7 integrated by RK4 (eq. 34) with
+//! `substeps` steps per interval; direct multiple shooting (states at the `M + 1` nodes are
+//! variables, the defects `x_{k+1} - F(x_k, u_k, t_f)` are equality constraints).
+//!
+//! - periodicity (eq. 35): `V, gamma, h, x, y` equal at both ends, `psi_M = psi_0 + s 2 pi`
+//!   with the turn sign `s = +-1` (one full turn; both senses are tried);
+//! - invariances removed: `x_0 = y_0 = 0` (translation) and `psi_0 = 0` (phase);
+//! - loiter shape: `s (psi_{k+1} - psi_k) >= 0` unless `free_heading`;
+//! - clearance (eq. 36) as the two smooth constraints `h_j +- (b/2) sin(mu_k) >= h_min` at
+//!   both end nodes `j = k, k + 1` of every interval;
+//! - bounds `0 <= C_L <= C_Lmax`, `|mu| <= mu_max`, `0 <= T <= T_max`, `V_min <= V <= V_max`,
+//!   `|gamma| <= 75 deg`, `t_f` in `[t_f,min, t_f,max]`.
+//!
+//! Objective: maximise the cycle-average net power `E_sp / t_f` (default) or the paper's
+//! eq. 32 cycle energy `E_sp`, `E_sp = E_sun - E_T` (eq. 8).
+//!
+//! # Solver
+//! See [`sqp`]: exact first derivatives by forward-mode dual numbers through the generic
+//! dynamics, exact stage-wise Lagrangian Hessian blocks (second-order duals) made positive
+//! semidefinite by eigenvalue clipping, an l1 merit line search with an adaptive proximal
+//! term, KKT termination in scaled variables (tolerances in [`SqpSettings`]).
+//!
+//! The problem is multimodal; [`solve_cycle`] without a warm start runs several starts (both
+//! turn senses, flat and tilted circles sized from the aircraft and the wind) in parallel and
+//! returns the best, with the spread in [`CycleSolution::starts`]. No claim of a global
+//! optimum is made.
+
+pub mod guess;
+pub mod sqp;
+pub mod transcription;
+
+use crate::config::aircraft::AircraftFile;
+use crate::config::environment::EnvironmentFile;
+use crate::physics::dynamics::{Aircraft, Control, FlightModel, State};
+use crate::physics::energy::EnergyTotals;
+use crate::physics::integrate::integrate_interval_f64;
+use crate::physics::sun::{paper_sun, Sun};
+use crate::physics::wind::{WindField, WindProfile};
+use std::time::Instant;
+
+/// Objective of the cycle optimisation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Objective {
+    /// Maximise the cycle-average net power `E_sp / t_f` (default: what a mission needs).
+    #[default]
+    AvgPower,
+    /// Eq. 32: maximise the cycle energy `E_sp` (needs the `t_f` bounds, NOTES.md).
+    CycleEnergy,
+}
+
+/// The optimal control problem's settings (paper section 4.1, Table 2).
+#[derive(Clone, Debug)]
+pub struct OcpSettings {
+    /// Number of shooting intervals `M` (Table 2: 100).
+    pub nodes: usize,
+    /// RK4 substeps per interval.
+    pub substeps: usize,
+    /// Eq. 36 clearance `h_min`, m.
+    pub h_min_m: f64,
+    /// Lower bound of the cycle time, s.
+    pub tf_min_s: f64,
+    /// Upper bound of the cycle time, s.
+    pub tf_max_s: f64,
+    /// Objective.
+    pub objective: Objective,
+    /// `false` (default): `psi` monotonic (a true loiter); `true`: heading may reverse.
+    pub free_heading: bool,
+    /// Maximum thrust `T_max`, N.
+    pub thrust_max_n: f64,
+    /// Minimum airspeed (stall margin), m/s.
+    pub v_min_mps: f64,
+    /// Maximum airspeed, m/s.
+    pub v_max_mps: f64,
+    /// Upper bound of the height, m (keeps the search in the modelled layer).
+    pub h_max_m: f64,
+    /// Bound of `|gamma|`, rad (keeps `cos gamma` of eq. 7 away from 0).
+    pub gamma_max_rad: f64,
+}
+
+impl OcpSettings {
+    /// Defaults for an aircraft: `M = 100`, 3 RK4 substeps, `h_min = 1 m`, `t_f` in 4-40 s,
+    /// average-power objective, monotonic heading, `T_max` and `V_min` from the aircraft,
+    /// `V_max = 40 m/s`, `h <= 200 m`, `|gamma| <= 75 deg`.
+    pub fn for_aircraft(ac: &Aircraft) -> Self {
+        OcpSettings {
+            nodes: 100,
+            substeps: 3,
+            h_min_m: 1.0,
+            tf_min_s: 4.0,
+            tf_max_s: 40.0,
+            objective: Objective::AvgPower,
+            free_heading: false,
+            thrust_max_n: ac.thrust_max_n,
+            v_min_mps: ac.v_min_mps,
+            v_max_mps: 40.0,
+            h_max_m: 200.0,
+            gamma_max_rad: 75f64.to_radians(),
+        }
+    }
+}
+
+/// One cycle problem: the aircraft + wind profile (in the wind-aligned frame), the sun.
+#[derive(Clone, Debug)]
+pub struct CycleProblem {
+    /// Aircraft, wind profile, air density, gravity.
+    pub model: FlightModel,
+    /// Unit sun vector in the wind-aligned paper frame.
+    pub sun_dir: [f64; 3],
+    /// Eq. 22 `I_1`, W (0 at night).
+    pub i1_w: f64,
+    /// OCP settings.
+    pub ocp: OcpSettings,
+}
+
+impl CycleProblem {
+    /// The same aircraft in the same sun with no wind ("no DS" variant of the paper).
+    pub fn without_wind(&self) -> CycleProblem {
+        let mut p = self.clone();
+        p.model.wind.profile = WindProfile::Calm;
+        p
+    }
+
+    /// The same problem with the wind's reference speed scaled by `factor`.
+    pub fn with_wind_scaled(&self, factor: f64) -> CycleProblem {
+        let mut p = self.clone();
+        let v = p.model.wind.profile.v_ref_mps();
+        p.model.wind.profile = p.model.wind.profile.with_v_ref(v * factor);
+        p
+    }
+
+    fn validate(&self) -> Result<(), OptimError> {
+        let o = &self.ocp;
+        let a = &self.model.aircraft;
+        let finite = [
+            o.h_min_m,
+            o.tf_min_s,
+            o.tf_max_s,
+            o.thrust_max_n,
+            o.v_min_mps,
+            o.v_max_mps,
+            o.h_max_m,
+            o.gamma_max_rad,
+            self.i1_w,
+            self.sun_dir[0],
+            self.sun_dir[1],
+            self.sun_dir[2],
+            a.mass_kg,
+            a.wing_span_m,
+            a.wing_area_m2,
+            a.cd0,
+            a.k_d,
+            a.cl_max,
+            a.bank_max_rad,
+            self.model.rho_kg_m3,
+            self.model.g_mps2,
+            self.model.wind.profile.v_ref_mps(),
+        ];
+        if finite.iter().any(|v| !v.is_finite()) {
+            return Err(OptimError::NonFinite);
+        }
+        let bad = |m: &str| Err(OptimError::BadSettings(m.to_string()));
+        if o.nodes < 8 || o.nodes > 2000 {
+            return bad("nodes must be in 8..=2000");
+        }
+        if o.substeps == 0 || o.substeps > 100 {
+            return bad("substeps must be in 1..=100");
+        }
+        if !(o.tf_min_s > 0.0 && o.tf_max_s >= o.tf_min_s) {
+            return bad("need 0 < tf_min_s <= tf_max_s");
+        }
+        if !(o.v_min_mps > 0.0 && o.v_max_mps > o.v_min_mps) {
+            return bad("need 0 < v_min_mps < v_max_mps");
+        }
+        if o.thrust_max_n < 0.0 || o.h_min_m < 0.0 || o.h_max_m <= o.h_min_m + a.wing_span_m {
+            return bad("need thrust_max_n >= 0, h_min_m >= 0 and h_max_m above h_min_m + b");
+        }
+        if !(o.gamma_max_rad > 0.0 && o.gamma_max_rad < 1.5) {
+            return bad("gamma_max_rad must be in (0, 1.5)");
+        }
+        if a.mass_kg <= 0.0 || a.wing_area_m2 <= 0.0 || a.cl_max <= 0.0 || a.bank_max_rad <= 0.0 {
+            return bad("aircraft mass, wing area, C_Lmax and bank limit must be positive");
+        }
+        Ok(())
+    }
+}
+
+/// SQP settings.
+#[derive(Clone, Debug)]
+pub struct SqpSettings {
+    /// Iteration limit per start.
+    pub max_iter: usize,
+    /// Tolerance on the scaled KKT stationarity and complementarity residuals (inf-norm).
+    pub tol_kkt: f64,
+    /// Tolerance on the scaled constraint violation (inf-norm).
+    pub tol_feas: f64,
+    /// Wall-clock limit passed in by the caller.
+    pub deadline: Option<Instant>,
+    /// Several starts (both turn senses, several circles) in parallel when not warm-started.
+    pub multistart: bool,
+    /// Worker threads for the multistart; 0 = rayon default.
+    pub threads: usize,
+}
+
+impl Default for SqpSettings {
+    fn default() -> Self {
+        SqpSettings {
+            max_iter: 200,
+            tol_kkt: 1e-6,
+            tol_feas: 1e-7,
+            deadline: None,
+            multistart: true,
+            threads: 0,
+        }
+    }
+}
+
+/// Outcome of a solve.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SolveStatus {
+    /// KKT conditions met within the tolerances.
+    Converged,
+    /// Iteration limit reached.
+    MaxIterations,
+    /// The caller's deadline passed.
+    TimeLimit,
+    /// The QP subproblem was infeasible (the linearised constraints admit no step).
+    Infeasible,
+    /// The line search could not reduce the merit function.
+    LineSearchFailed,
+}
+
+impl SolveStatus {
+    /// Short lower-case name.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            SolveStatus::Converged => "converged",
+            SolveStatus::MaxIterations => "max_iterations",
+            SolveStatus::TimeLimit => "time_limit",
+            SolveStatus::Infeasible => "infeasible",
+            SolveStatus::LineSearchFailed => "line_search_failed",
+        }
+    }
+}
+
+/// One start of the multistart.
+#[derive(Clone, Debug)]
+pub struct StartReport {
+    /// Which initial guess.
+    pub label: String,
+    /// Turn sign of that start.
+    pub turn_sign: f64,
+    /// Outcome.
+    pub status: SolveStatus,
+    /// Average net power found, W.
+    pub avg_net_power_w: f64,
+    /// Cycle energy found, J.
+    pub e_sp_j: f64,
+    /// SQP iterations.
+    pub iterations: usize,
+    /// Wall time of this start, ms.
+    pub solve_ms: f64,
+}
+
+/// Multipliers of the transcription's constraints (scaled rows, see [`transcription`]),
+/// with the convention `grad f + J_eq^T y - J_in^T lambda - z_lower + z_upper = 0` in
+/// scaled variables.
+#[derive(Clone, Debug, Default)]
+pub struct Multipliers {
+    /// Equality rows.
+    pub eq: Vec<f64>,
+    /// Inequality rows (`>= 0`).
+    pub ineq: Vec<f64>,
+    /// Lower bounds.
+    pub lower: Vec<f64>,
+    /// Upper bounds.
+    pub upper: Vec<f64>,
+}
+
+/// A solved (or best-found) periodic cycle, in the wind-aligned paper frame.
+#[derive(Clone, Debug)]
+pub struct CycleSolution {
+    /// Outcome.
+    pub status: SolveStatus,
+    /// `status == Converged`.
+    pub converged: bool,
+    /// Cycle time, s.
+    pub tf_s: f64,
+    /// The `M + 1` node times, 0..t_f, s.
+    pub t_s: Vec<f64>,
+    /// The `M + 1` node states (`x_M = x_0` except `psi_M = psi_0 + s 2 pi`).
+    pub states: Vec<State<f64>>,
+    /// The `M` interval controls (piecewise constant).
+    pub controls: Vec<Control<f64>>,
+    /// Energy integrals per cycle: `E_sun, E_T, E_wind, E_D`, J.
+    pub energy: EnergyTotals,
+    /// Eq. 15 closure error: `E_wind - E_D + E_T - (E_mech(t_f) - E_mech(0))`, J.
+    pub energy_closure_j: f64,
+    /// `E_sp / t_f`, W.
+    pub avg_net_power_w: f64,
+    /// Largest thrust power `T V` over the nodes (both adjacent intervals), W.
+    pub p_thrust_max_w: f64,
+    /// Lowest wingtip height above ground, `min_k (h - (b/2)|sin mu|)` over nodes and their
+    /// adjacent intervals' bank, m (eq. 36 requires `>= h_min`).
+    pub min_clearance_m: f64,
+    /// The `h_min` the solve used, m.
+    pub h_min_m: f64,
+    /// SQP iterations (of the returned start).
+    pub iterations: usize,
+    /// Wall time of the whole call (all starts), ms.
+    pub solve_ms: f64,
+    /// Time inside Clarabel (of the returned start), ms.
+    pub qp_ms: f64,
+    /// Final scaled KKT stationarity residual (inf-norm), as the solver measured it.
+    pub kkt_residual: f64,
+    /// Final scaled constraint violation (inf-norm).
+    pub feas_residual: f64,
+    /// `+1`: psi increases over the cycle, `-1`: decreases.
+    pub turn_sign: f64,
+    /// RK4 substeps per interval used.
+    pub substeps: usize,
+    /// Spread of the multistart (one entry per start; one entry when warm-started).
+    pub starts: Vec<StartReport>,
+    /// Multipliers at the returned point (for warm starts and independent KKT checks).
+    pub multipliers: Multipliers,
+}
+
+impl CycleSolution {
+    /// `E_sp = E_sun - E_T` per cycle, J.
+    pub fn e_sp_j(&self) -> f64 {
+        self.energy.sp_j()
+    }
+
+    /// State and control at time `t` (s), wrapping `t` modulo `t_f` (psi unwrapped
+    /// continuously: each completed cycle adds `s 2 pi`). Between nodes the state is the
+    /// eq. 7 flow from the node under the interval's control (the transcription's model).
+    pub fn sample_with(&self, problem: &CycleProblem, t_s: f64) -> (State<f64>, Control<f64>) {
+        let m = self.controls.len();
+        if m == 0 || !(self.tf_s > 0.0) || !t_s.is_finite() {
+            let x = self.states.first().copied().unwrap_or(State {
+                v_mps: 0.0,
+                psi_rad: 0.0,
+                gamma_rad: 0.0,
+                h_m: 0.0,
+                x_m: 0.0,
+                y_m: 0.0,
+            });
+            let u = self.controls.first().copied().unwrap_or(Control {
+                mu_rad: 0.0,
+                cl: 0.0,
+                thrust_n: 0.0,
+            });
+            return (x, u);
+        }
+        let cycles = (t_s / self.tf_s).floor();
+        let tau = t_s - cycles * self.tf_s;
+        let dt = self.tf_s / m as f64;
+        let k = ((tau / dt).floor() as usize).min(m - 1);
+        let u = self.controls[k];
+        let rem = (tau - k as f64 * dt).max(0.0);
+        let mut x = self.states[k];
+        if rem > 0.0 {
+            let n = ((rem / dt) * self.substeps.max(1) as f64).ceil().max(1.0) as usize;
+            x = integrate_interval_f64(&problem.model, &x, &u, rem, n, problem.sun_dir, 0.0).0;
+        }
+        x.psi_rad += cycles * self.turn_sign * std::f64::consts::TAU;
+        (x, u)
+    }
+
+    /// State and control at time `t` (s) by linear interpolation of the node states (no model
+    /// needed), wrapping `t` modulo `t_f`, psi unwrapped continuously.
+    pub fn sample(&self, t_s: f64) -> (State<f64>, Control<f64>) {
+        let m = self.controls.len();
+        if m == 0 || self.states.len() != m + 1 || !(self.tf_s > 0.0) || !t_s.is_finite() {
+            let x = self.states.first().copied().unwrap_or(State {
+                v_mps: 0.0,
+                psi_rad: 0.0,
+                gamma_rad: 0.0,
+                h_m: 0.0,
+                x_m: 0.0,
+                y_m: 0.0,
+            });
+            let u = self.controls.first().copied().unwrap_or(Control {
+                mu_rad: 0.0,
+                cl: 0.0,
+                thrust_n: 0.0,
+            });
+            return (x, u);
+        }
+        let cycles = (t_s / self.tf_s).floor();
+        let tau = t_s - cycles * self.tf_s;
+        let dt = self.tf_s / m as f64;
+        let k = ((tau / dt).floor() as usize).min(m - 1);
+        let a = ((tau - k as f64 * dt) / dt).clamp(0.0, 1.0);
+        let x0 = self.states[k].to_array();
+        let x1 = self.states[k + 1].to_array();
+        let mut x = [0.0; 6];
+        for i in 0..6 {
+            x[i] = x0[i] + a * (x1[i] - x0[i]);
+        }
+        let mut s = State::from_array(x);
+        s.psi_rad += cycles * self.turn_sign * std::f64::consts::TAU;
+        (s, self.controls[k])
+    }
+}
+
+/// Why a solve could not even start.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum OptimError {
+    /// NaN or infinite inputs.
+    #[error("non-finite value in the cycle problem or the warm start")]
+    NonFinite,
+    /// Settings out of their range.
+    #[error("bad optimiser settings: {0}")]
+    BadSettings(String),
+    /// Inconsistent dimensions (e.g. a warm start with mismatched vectors).
+    #[error("dimension fault: {0}")]
+    Dimension(String),
+    /// The QP backend refused the problem data.
+    #[error("QP backend error: {0}")]
+    Backend(String),
+}
+
+/// Solve one periodic cycle. `warm`: a previous solution (possibly for slightly different
+/// conditions, possibly another node count) to start from; with `warm` it does a single
+/// start from it (fast re-plan), without it the multistart (or, with
+/// `sqp.multistart == false`, the single default start).
+pub fn solve_cycle(
+    problem: &CycleProblem,
+    sqp: &SqpSettings,
+    warm: Option<&CycleSolution>,
+) -> Result<CycleSolution, OptimError> {
+    problem.validate()?;
+    let t0 = Instant::now();
+    if let Some(w) = warm {
+        if w.states.len() != w.controls.len() + 1 || w.controls.is_empty() {
+            return Err(OptimError::Dimension(
+                "warm start needs M controls and M + 1 states".into(),
+            ));
+        }
+        let s = if w.turn_sign < 0.0 { -1.0 } else { 1.0 };
+        let tr = transcription::Transcription::new(problem, s);
+        let z0 = guess::resample(&tr, w)?;
+        let mult = if w.controls.len() == problem.ocp.nodes && w.turn_sign == s {
+            Some(&w.multipliers)
+        } else {
+            None
+        };
+        let r = sqp::solve(&tr, z0, mult, sqp)?;
+        let mut sol = finish(&tr, &r, "warm start");
+        sol.solve_ms = t0.elapsed().as_secs_f64() * 1e3;
+        return Ok(sol);
+    }
+    let starts = guess::default_starts(problem, sqp.multistart);
+    let run = |g: &guess::Start| -> Result<CycleSolution, OptimError> {
+        let ts = Instant::now();
+        let tr = transcription::Transcription::new(problem, g.turn_sign);
+        let z0 = guess::circle(&tr, g);
+        let r = sqp::solve(&tr, z0, None, sqp)?;
+        let mut sol = finish(&tr, &r, &g.label);
+        sol.solve_ms = ts.elapsed().as_secs_f64() * 1e3;
+        Ok(sol)
+    };
+    let results: Vec<Result<CycleSolution, OptimError>> = if starts.len() > 1 {
+        use rayon::prelude::*;
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(sqp.threads)
+            .build()
+            .map_err(|e| OptimError::BadSettings(format!("thread pool: {e}")))?;
+        pool.install(|| starts.par_iter().map(run).collect())
+    } else {
+        starts.iter().map(run).collect()
+    };
+    let mut sols = Vec::new();
+    for r in results {
+        sols.push(r?);
+    }
+    let reports: Vec<StartReport> = sols.iter().map(|s| s.starts[0].clone()).collect();
+    let best = pick_best(sols).ok_or_else(|| OptimError::BadSettings("no start".into()))?;
+    let mut best = best;
+    best.starts = reports;
+    best.solve_ms = t0.elapsed().as_secs_f64() * 1e3;
+    Ok(best)
+}
+
+/// Best of several solutions: converged ones by objective, else the least infeasible.
+fn pick_best(sols: Vec<CycleSolution>) -> Option<CycleSolution> {
+    let key = |s: &CycleSolution| -> (u8, f64) {
+        let obj = s.avg_net_power_w;
+        if s.converged {
+            (0, -obj)
+        } else if s.feas_residual < 1e-4 {
+            (1, -obj)
+        } else {
+            (2, s.feas_residual)
+        }
+    };
+    sols.into_iter().min_by(|a, b| {
+        let (ka, kb) = (key(a), key(b));
+        ka.0.cmp(&kb.0).then(ka.1.total_cmp(&kb.1))
+    })
+}
+
+/// Build the user-facing solution from the raw SQP result.
+fn finish(tr: &transcription::Transcription, r: &sqp::SqpResult, label: &str) -> CycleSolution {
+    let m = tr.m;
+    let z = &r.z;
+    let tf = z[tr.itf()];
+    let states: Vec<State<f64>> = (0..=m).map(|k| tr.state(z, k)).collect();
+    let controls: Vec<Control<f64>> = (0..m).map(|k| tr.control(z, k)).collect();
+    let energy = tr.energy_totals(z);
+    let model = &tr.problem.model;
+    let e_mech = model.mechanical_energy_j(&states[m]) - model.mechanical_energy_j(&states[0]);
+    let b2 = 0.5 * model.aircraft.wing_span_m;
+    let mut p_max = 0.0f64;
+    let mut clear = f64::INFINITY;
+    for k in 0..m {
+        let u = &controls[k];
+        for x in [&states[k], &states[k + 1]] {
+            p_max = p_max.max(u.thrust_n * x.v_mps);
+            clear = clear.min(x.h_m - b2 * u.mu_rad.sin().abs());
+        }
+    }
+    let avg = energy.sp_j() / tf;
+    let status = r.status;
+    CycleSolution {
+        status,
+        converged: status == SolveStatus::Converged,
+        tf_s: tf,
+        t_s: (0..=m).map(|k| tf * k as f64 / m as f64).collect(),
+        states,
+        controls,
+        energy,
+        energy_closure_j: energy.mechanical_j() - e_mech,
+        avg_net_power_w: avg,
+        p_thrust_max_w: p_max,
+        min_clearance_m: clear,
+        h_min_m: tr.problem.ocp.h_min_m,
+        iterations: r.iterations,
+        solve_ms: 0.0,
+        qp_ms: r.qp_ms,
+        kkt_residual: r.kkt,
+        feas_residual: r.feas,
+        turn_sign: tr.turn_sign,
+        substeps: tr.substeps,
+        starts: vec![StartReport {
+            label: label.to_string(),
+            turn_sign: tr.turn_sign,
+            status,
+            avg_net_power_w: avg,
+            e_sp_j: energy.sp_j(),
+            iterations: r.iterations,
+            solve_ms: 0.0,
+        }],
+        multipliers: r.mult.clone(),
+    }
+}
+
+/// From an aircraft file, an environment file (wind + site; paper sun model from day/solar
+/// time, or SPA if `site.utc` is set) and settings. The sun is rotated into the wind-aligned
+/// frame and `I_1` (eq. 22) includes the site's attenuation.
+pub fn problem_from_files(
+    ac: &AircraftFile,
+    env: &EnvironmentFile,
+    ocp: OcpSettings,
+) -> CycleProblem {
+    let s = &env.site;
+    let sun = s
+        .utc
+        .as_deref()
+        .and_then(crate::physics::ephemeris::parse_utc_iso8601)
+        .and_then(|t| crate::physics::ephemeris::sun_position(s.lat_deg, s.lon_deg, t))
+        .map(|p| Sun::from_ephemeris(&p))
+        .unwrap_or_else(|| paper_sun(s.lat_deg, s.day, s.solar_time_h));
+    let mut p = problem_with_sun(ac, env.wind_field(), &sun, s.attenuation, ocp);
+    p.model.rho_kg_m3 = env.air.rho_kg_m3;
+    p.model.g_mps2 = env.air.g_mps2;
+    p
+}
+
+/// Same with an explicit sun (ENU) instead of the file's site; `attenuation` scales the
+/// irradiance (1 = top of atmosphere as eq. 2).
+pub fn problem_with_sun(
+    ac: &AircraftFile,
+    wind: WindField,
+    sun: &Sun,
+    attenuation: f64,
+    ocp: OcpSettings,
+) -> CycleProblem {
+    let aircraft = ac.aircraft();
+    let sun = sun.attenuated(attenuation);
+    let dir = sun.dir_wind_frame(wind.from_rad);
+    let i1 = if dir[2] > 0.0 {
+        aircraft
+            .solar
+            .i1_w(sun.irradiance_w_m2, aircraft.wing_area_m2)
+    } else {
+        0.0
+    };
+    CycleProblem {
+        model: FlightModel::new(aircraft, wind),
+        sun_dir: dir,
+        i1_w: i1,
+        ocp,
+    }
+}

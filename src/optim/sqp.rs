@@ -1,0 +1,601 @@
+//! The SQP solver over Clarabel.
+//!
+//! At an iterate `z` (scaled `zeta = z / D`) with multipliers `(y, lambda)` the QP
+//!
+//! $$ \min_d \tfrac12 d^T (H + \delta I) d + \nabla f^T d \quad
+//!    c + J_c d = 0,\; g + J_g d \ge 0,\; lb \le z + D d \le ub $$
+//!
+//! is solved by Clarabel (zero cone for the equalities, nonnegative cone for the rest, as
+//! `A d + s = b`). `H` is the Hessian of the Lagrangian `f + y^T c - lambda^T g`, assembled
+//! from exact stage-wise 10 x 10 blocks (second-order dual numbers through RK4 and eq. 7) plus
+//! the clearance rows' curvature, each block made positive semidefinite by clipping its
+//! negative eigenvalues to 0; `delta` is a proximal term adapted to the line search (large
+//! after short steps, small after full steps).
+//!
+//! Globalisation: the l1 merit `phi = f + nu (|c|_1 + |min(g, 0)|_1)` with
+//! `nu >= 1.1 |(y, lambda)|_inf`, Armijo backtracking against the largest merit of the last
+//! four iterates (non-monotone, which avoids the Maratos effect near the solution).
+//!
+//! Termination (all in scaled variables and rows): constraint violation `<= tol_feas`,
+//! Lagrangian stationarity `|grad f + J^T mult|_inf <= tol_kkt`, complementarity
+//! `max lambda_i g_i <= tol_kkt`.
+
+use super::transcription::{StageEval, Transcription, NW, STATE_SCALE};
+use super::{Multipliers, OptimError, SolveStatus, SqpSettings};
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT,
+    ZeroConeT,
+};
+use std::time::Instant;
+
+/// Raw result of one SQP run.
+#[derive(Clone, Debug)]
+pub struct SqpResult {
+    /// Final point (physical units).
+    pub z: Vec<f64>,
+    /// Outcome.
+    pub status: SolveStatus,
+    /// Iterations.
+    pub iterations: usize,
+    /// Time in Clarabel, ms.
+    pub qp_ms: f64,
+    /// Time in function and derivative evaluation, ms.
+    pub eval_ms: f64,
+    /// Final stationarity residual.
+    pub kkt: f64,
+    /// Final violation.
+    pub feas: f64,
+    /// Final multipliers.
+    pub mult: Multipliers,
+}
+
+/// A fixed sparsity pattern: triplets in a fixed order mapped to CSC positions.
+struct Pattern {
+    m: usize,
+    n: usize,
+    colptr: Vec<usize>,
+    rowval: Vec<usize>,
+    map: Vec<usize>,
+}
+
+impl Pattern {
+    fn new(m: usize, n: usize, trip: &[(usize, usize)]) -> Pattern {
+        let mut order: Vec<usize> = (0..trip.len()).collect();
+        order.sort_by_key(|&t| (trip[t].1, trip[t].0));
+        let mut colptr = vec![0usize; n + 1];
+        let mut rowval = Vec::with_capacity(trip.len());
+        let mut map = vec![0usize; trip.len()];
+        let mut last: Option<(usize, usize)> = None;
+        for &t in &order {
+            let (r, c) = trip[t];
+            if last != Some((r, c)) {
+                rowval.push(r);
+                colptr[c + 1] += 1;
+                last = Some((r, c));
+            }
+            map[t] = rowval.len() - 1;
+        }
+        for c in 0..n {
+            colptr[c + 1] += colptr[c];
+        }
+        Pattern {
+            m,
+            n,
+            colptr,
+            rowval,
+            map,
+        }
+    }
+
+    fn matrix(&self, vals: &[f64]) -> CscMatrix<f64> {
+        let mut nz = vec![0.0; self.rowval.len()];
+        for (t, v) in vals.iter().enumerate() {
+            nz[self.map[t]] += v;
+        }
+        CscMatrix::new(self.m, self.n, self.colptr.clone(), self.rowval.clone(), nz)
+    }
+}
+
+/// Map stage variable `j` of interval `k` to the global index.
+fn var(tr: &Transcription, k: usize, j: usize) -> usize {
+    if j < 9 {
+        9 * k + j
+    } else {
+        tr.itf()
+    }
+}
+
+/// Everything evaluated at one iterate.
+struct Point {
+    f: f64,
+    c: Vec<f64>,
+    g: Vec<f64>,
+    stages: Vec<StageEval>,
+}
+
+fn evaluate(tr: &Transcription, z: &[f64], y: &[f64], lam: &[f64]) -> Point {
+    let _ = lam;
+    let stages: Vec<StageEval> = (0..tr.m)
+        .map(|k| {
+            let w = tr.stage_vars(z, k);
+            let yk: [f64; 6] = std::array::from_fn(|i| y.get(6 * k + i).copied().unwrap_or(0.0));
+            tr.stage_hess(&w, &yk)
+        })
+        .collect();
+    let xe: Vec<[f64; 6]> = stages.iter().map(|s| s.x_end).collect();
+    let (c, g) = tr.rows_from_stages(z, &xe);
+    let f = stages.iter().map(|s| s.obj).sum();
+    Point { f, c, g, stages }
+}
+
+/// Clip the eigenvalues of a symmetric matrix to `>= 0`.
+fn clip_psd(h: &[[f64; NW]; NW]) -> [[f64; NW]; NW] {
+    let mirror = std::env::var_os("DYNSOAR_MIRROR").is_some();
+    let m = nalgebra::SMatrix::<f64, NW, NW>::from_fn(|r, c| 0.5 * (h[r][c] + h[c][r]));
+    let eig = m.symmetric_eigen();
+    let mut out = [[0.0; NW]; NW];
+    let vals = eig
+        .eigenvalues
+        .map(|v| if mirror { v.abs() } else { v.max(0.0) });
+    for (i, &l) in vals.iter().enumerate() {
+        if l == 0.0 {
+            continue;
+        }
+        let v = eig.eigenvectors.column(i);
+        for r in 0..NW {
+            for c in 0..NW {
+                out[r][c] += l * v[r] * v[c];
+            }
+        }
+    }
+    out
+}
+
+/// Rows of the QP's `A` in a fixed triplet order, and the cone sizes.
+struct QpLayout {
+    trip: Vec<(usize, usize)>,
+    n_rows: usize,
+    bound_up: Vec<usize>,
+    bound_lo: Vec<usize>,
+}
+
+fn qp_layout(tr: &Transcription) -> QpLayout {
+    let m = tr.m;
+    let mut trip = Vec::new();
+    let mut row = 0usize;
+    // Defects.
+    for k in 0..m {
+        for i in 0..6 {
+            trip.push((row, tr.ix(k + 1) + i));
+            for j in 0..NW {
+                trip.push((row, var(tr, k, j)));
+            }
+            row += 1;
+        }
+    }
+    let (i0, im) = (tr.ix(0), tr.ix(m));
+    for i in [0usize, 2, 3, 4, 5, 1] {
+        trip.push((row, im + i));
+        trip.push((row, i0 + i));
+        row += 1;
+    }
+    for i in [4usize, 5, 1] {
+        trip.push((row, i0 + i));
+        row += 1;
+    }
+    // Inequalities.
+    if tr.monotone() {
+        for k in 0..m {
+            trip.push((row, tr.ix(k + 1) + 1));
+            trip.push((row, tr.ix(k) + 1));
+            row += 1;
+        }
+    }
+    for k in 0..m {
+        for j in [k, k + 1] {
+            for _ in 0..2 {
+                trip.push((row, tr.ix(j) + 3));
+                trip.push((row, tr.iu(k)));
+                row += 1;
+            }
+        }
+    }
+    let mut bound_up = Vec::new();
+    let mut bound_lo = Vec::new();
+    for j in 0..tr.n() {
+        if tr.ub[j].is_finite() {
+            trip.push((row, j));
+            bound_up.push(j);
+            row += 1;
+        }
+    }
+    for j in 0..tr.n() {
+        if tr.lb[j].is_finite() {
+            trip.push((row, j));
+            bound_lo.push(j);
+            row += 1;
+        }
+    }
+    QpLayout {
+        trip,
+        n_rows: row,
+        bound_up,
+        bound_lo,
+    }
+}
+
+/// Values of `A` (same order as the layout's triplets) and `b`.
+fn qp_a_b(tr: &Transcription, lay: &QpLayout, z: &[f64], pt: &Point) -> (Vec<f64>, Vec<f64>) {
+    let m = tr.m;
+    let d = &tr.scale;
+    let mut a = Vec::with_capacity(lay.trip.len());
+    let mut b = Vec::with_capacity(lay.n_rows);
+    for k in 0..m {
+        let st = &pt.stages[k];
+        for i in 0..6 {
+            a.push(1.0);
+            for j in 0..NW {
+                a.push(-st.jac[i][j] * d[var(tr, k, j)] / STATE_SCALE[i]);
+            }
+        }
+    }
+    for _ in 0..6 {
+        a.push(1.0);
+        a.push(-1.0);
+    }
+    for _ in 0..3 {
+        a.push(1.0);
+    }
+    for v in &pt.c {
+        b.push(-v);
+    }
+    let s = tr.turn_sign;
+    if tr.monotone() {
+        for _ in 0..m {
+            a.push(-s);
+            a.push(s);
+        }
+    }
+    let b2 = 0.5 * tr.problem.model.aircraft.wing_span_m;
+    for k in 0..m {
+        let iu = tr.iu(k);
+        let dmu = b2 * z[iu].cos() * d[iu] / STATE_SCALE[3];
+        for _ in 0..2 {
+            a.push(-1.0);
+            a.push(-dmu);
+            a.push(-1.0);
+            a.push(dmu);
+        }
+    }
+    for v in &pt.g {
+        b.push(*v);
+    }
+    for &j in &lay.bound_up {
+        a.push(1.0);
+        b.push(((tr.ub[j] - z[j]) / d[j]).max(0.0));
+    }
+    for &j in &lay.bound_lo {
+        a.push(-1.0);
+        b.push(((z[j] - tr.lb[j]) / d[j]).max(0.0));
+    }
+    // Fix the order of the clearance pairs: the layout pushes (h_k,+), (h_k,-), (h_k1,+),
+    // (h_k1,-) and the loop above emits (+, -) twice, matching it.
+    (a, b)
+}
+
+fn p_layout(tr: &Transcription) -> Vec<(usize, usize)> {
+    let mut trip = Vec::new();
+    for k in 0..tr.m {
+        for q in 0..NW {
+            for r in 0..=q {
+                trip.push((var(tr, k, r), var(tr, k, q)));
+            }
+        }
+    }
+    for j in 0..tr.n() {
+        trip.push((j, j));
+    }
+    trip
+}
+
+fn p_values(tr: &Transcription, z: &[f64], pt: &Point, lam: &[f64], delta: f64) -> Vec<f64> {
+    let d = &tr.scale;
+    let mut vals = Vec::new();
+    let b2 = 0.5 * tr.problem.model.aircraft.wing_span_m;
+    let off = if tr.monotone() { tr.m } else { 0 };
+    for k in 0..tr.m {
+        let mut h = pt.stages[k].hess.unwrap_or([[0.0; NW]; NW]);
+        // Clearance curvature: -lambda g'' with g = (h + sigma b2 sin mu - hmin)/D_h.
+        let iu = tr.iu(k);
+        let smu = z[iu].sin();
+        for (q, sigma) in [1.0, -1.0, 1.0, -1.0].iter().enumerate() {
+            let l = lam.get(off + 4 * k + q).copied().unwrap_or(0.0);
+            h[6][6] += l * sigma * b2 * smu / STATE_SCALE[3];
+        }
+        for r in 0..NW {
+            for q in 0..NW {
+                h[r][q] *= d[var(tr, k, r)] * d[var(tr, k, q)];
+            }
+        }
+        let hc = clip_psd(&h);
+        for q in 0..NW {
+            for r in 0..=q {
+                vals.push(hc[r][q]);
+            }
+        }
+    }
+    for _ in 0..tr.n() {
+        vals.push(delta);
+    }
+    vals
+}
+
+fn grad_q(tr: &Transcription, pt: &Point) -> Vec<f64> {
+    let mut q = vec![0.0; tr.n()];
+    for k in 0..tr.m {
+        for j in 0..NW {
+            let v = var(tr, k, j);
+            q[v] += pt.stages[k].obj_grad[j] * tr.scale[v];
+        }
+    }
+    q
+}
+
+fn l1_violation(c: &[f64], g: &[f64]) -> f64 {
+    c.iter().map(|v| v.abs()).sum::<f64>() + g.iter().map(|v| (-v).max(0.0)).sum::<f64>()
+}
+
+fn clamp_to_bounds(tr: &Transcription, z: &mut [f64]) {
+    for j in 0..tr.n() {
+        if !z[j].is_finite() {
+            z[j] = if tr.lb[j].is_finite() { tr.lb[j] } else { 0.0 };
+        }
+        z[j] = z[j].clamp(tr.lb[j], tr.ub[j]);
+    }
+}
+
+/// Run the SQP from `z0` (physical units).
+pub fn solve(
+    tr: &Transcription,
+    z0: Vec<f64>,
+    warm_mult: Option<&Multipliers>,
+    set: &SqpSettings,
+) -> Result<SqpResult, OptimError> {
+    let n = tr.n();
+    if z0.len() != n {
+        return Err(OptimError::Dimension(format!(
+            "initial point has {} entries, expected {n}",
+            z0.len()
+        )));
+    }
+    let mut z = z0;
+    clamp_to_bounds(tr, &mut z);
+    let ne = tr.n_eq();
+    let ni = tr.n_ineq();
+    let mut y = vec![0.0; ne];
+    let mut lam = vec![0.0; ni];
+    let mut mult = Multipliers {
+        eq: vec![0.0; ne],
+        ineq: vec![0.0; ni],
+        lower: vec![0.0; n],
+        upper: vec![0.0; n],
+    };
+    if let Some(w) = warm_mult {
+        if w.eq.len() == ne && w.ineq.len() == ni {
+            y.clone_from(&w.eq);
+            lam.clone_from(&w.ineq);
+            mult = w.clone();
+        }
+    }
+    let lay = qp_layout(tr);
+    let a_pat = Pattern::new(lay.n_rows, n, &lay.trip);
+    let p_trip = p_layout(tr);
+    let p_pat = Pattern::new(n, n, &p_trip);
+    let cones: Vec<SupportedConeT<f64>> = vec![ZeroConeT(ne), NonnegativeConeT(lay.n_rows - ne)];
+
+    let trace = std::env::var_os("DYNSOAR_SQP_TRACE").is_some();
+    let mut qp_ms = 0.0;
+    let mut eval_ms = 0.0;
+    let te = Instant::now();
+    let mut pt = evaluate(tr, &z, &y, &lam);
+    eval_ms += te.elapsed().as_secs_f64() * 1e3;
+    let mut nu = 1.0f64;
+    let mut delta = 1e-4f64;
+    let mut history: Vec<(f64, f64)> = Vec::new();
+    let mut status = SolveStatus::MaxIterations;
+    let mut kkt = f64::INFINITY;
+    let mut feas;
+    let mut iterations = 0;
+
+    for it in 0..set.max_iter {
+        iterations = it;
+        if let Some(dl) = set.deadline {
+            if Instant::now() >= dl {
+                status = SolveStatus::TimeLimit;
+                break;
+            }
+        }
+        let q = grad_q(tr, &pt);
+        let (a_vals, b) = qp_a_b(tr, &lay, &z, &pt);
+        let a_mat = a_pat.matrix(&a_vals);
+        // Solve the QP; on failure raise the proximal term and retry.
+        let mut sol = None;
+        let mut last_status = SolverStatus::Unsolved;
+        for _attempt in 0..4 {
+            let p_vals = p_values(tr, &z, &pt, &lam, delta);
+            let p_mat = p_pat.matrix(&p_vals);
+            let mut settings = DefaultSettings::<f64> {
+                verbose: false,
+                presolve_enable: false,
+                input_sparse_dropzeros: false,
+                max_iter: 100,
+                ..DefaultSettings::default()
+            };
+            if let Some(dl) = set.deadline {
+                let rem = dl.saturating_duration_since(Instant::now()).as_secs_f64();
+                settings.time_limit = rem.max(1e-3);
+            }
+            let tq = Instant::now();
+            let mut solver = DefaultSolver::new(&p_mat, &q, &a_mat, &b, &cones, settings)
+                .map_err(|e| OptimError::Backend(format!("{e:?}")))?;
+            solver.solve();
+            qp_ms += tq.elapsed().as_secs_f64() * 1e3;
+            last_status = solver.solution.status;
+            match last_status {
+                SolverStatus::Solved | SolverStatus::AlmostSolved => {
+                    sol = Some((solver.solution.x.clone(), solver.solution.z.clone()));
+                    break;
+                }
+                SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => break,
+                _ => delta = (delta * 10.0).max(1e-3),
+            }
+        }
+        let Some((d, zq)) = sol else {
+            status = match last_status {
+                SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+                    SolveStatus::Infeasible
+                }
+                SolverStatus::MaxTime => SolveStatus::TimeLimit,
+                _ => SolveStatus::LineSearchFailed,
+            };
+            break;
+        };
+        // Multipliers of the QP.
+        let y_new = zq[..ne].to_vec();
+        let lam_new = zq[ne..ne + ni].to_vec();
+        let mut upper = vec![0.0; n];
+        let mut lower = vec![0.0; n];
+        let mut r = ne + ni;
+        for &j in &lay.bound_up {
+            upper[j] = zq[r];
+            r += 1;
+        }
+        for &j in &lay.bound_lo {
+            lower[j] = zq[r];
+            r += 1;
+        }
+        // KKT residuals at z with the QP multipliers: stationarity q + A^T zq.
+        let mut stat = q.clone();
+        for c in 0..n {
+            for p in a_mat.colptr[c]..a_mat.colptr[c + 1] {
+                stat[c] += a_mat.nzval[p] * zq[a_mat.rowval[p]];
+            }
+        }
+        let stat_inf = stat.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let mut comp = 0.0f64;
+        for (i, bi) in b.iter().enumerate().skip(ne) {
+            comp = comp.max((zq[i] * bi).abs());
+        }
+        feas = tr.violation(&z, &pt.c, &pt.g);
+        kkt = stat_inf.max(comp);
+        let step_inf = d.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        if feas <= set.tol_feas && kkt <= set.tol_kkt {
+            mult = Multipliers {
+                eq: y_new,
+                ineq: lam_new,
+                lower,
+                upper,
+            };
+            status = SolveStatus::Converged;
+            break;
+        }
+        // Line search on the l1 merit.
+        let mmax = y_new
+            .iter()
+            .chain(lam_new.iter())
+            .fold(0.0f64, |m, v| m.max(v.abs()));
+        nu = if std::env::var_os("DYNSOAR_NUDEC").is_some() {
+            (0.5 * nu).max(1.1 * mmax + 1e-3)
+        } else {
+            nu.max(1.1 * mmax + 1e-3)
+        };
+        let viol = l1_violation(&pt.c, &pt.g);
+        let phi0 = pt.f + nu * viol;
+        history.push((pt.f, viol));
+        if history.len() > 4 {
+            history.remove(0);
+        }
+        let phi_ref = history
+            .iter()
+            .map(|(f, v)| f + nu * v)
+            .fold(f64::NEG_INFINITY, f64::max)
+            .max(phi0);
+        let dphi = q.iter().zip(&d).map(|(a, b)| a * b).sum::<f64>() - nu * viol;
+        let mut alpha = 1.0;
+        let mut accepted = None;
+        let te = Instant::now();
+        while alpha >= 1e-5 {
+            let zt: Vec<f64> = (0..n).map(|j| z[j] + alpha * d[j] * tr.scale[j]).collect();
+            let (ft, ct, gt) = tr.eval(&zt);
+            let phit = ft + nu * l1_violation(&ct, &gt);
+            if phit.is_finite() && phit <= phi_ref + 1e-4 * alpha * dphi.min(0.0) {
+                accepted = Some(zt);
+                break;
+            }
+            alpha *= 0.5;
+        }
+        eval_ms += te.elapsed().as_secs_f64() * 1e3;
+        if trace {
+            eprintln!(
+                "it {it:3} f {:+.6} viol {:.2e} kkt {:.2e} (stat {:.2e} comp {:.2e}) |d| {:.2e} alpha {:.3e} delta {:.1e} nu {:.2e}",
+                pt.f, feas, kkt, stat_inf, comp, step_inf, alpha, delta, nu
+            );
+        }
+        let Some(zt) = accepted else {
+            if step_inf < 1e-10 && feas <= set.tol_feas * 10.0 {
+                // Nothing left to gain; stationary within the QP's accuracy.
+                mult = Multipliers {
+                    eq: y_new,
+                    ineq: lam_new,
+                    lower,
+                    upper,
+                };
+                status = SolveStatus::LineSearchFailed;
+                break;
+            }
+            if delta < 1e3 {
+                delta = (delta * 100.0).max(1e-2);
+                continue;
+            }
+            status = SolveStatus::LineSearchFailed;
+            break;
+        };
+        z = zt;
+        // Multipliers: the step's share of the QP duals.
+        for (a, b) in y.iter_mut().zip(&y_new) {
+            *a += alpha * (b - *a);
+        }
+        for (a, b) in lam.iter_mut().zip(&lam_new) {
+            *a += alpha * (b - *a);
+        }
+        mult = Multipliers {
+            eq: y.clone(),
+            ineq: lam.clone(),
+            lower,
+            upper,
+        };
+        delta = if alpha >= 1.0 {
+            (delta * 0.25).max(1e-8)
+        } else if alpha < 0.2 {
+            (delta * 10.0).min(1e4)
+        } else {
+            delta
+        };
+        let te = Instant::now();
+        pt = evaluate(tr, &z, &y, &lam);
+        eval_ms += te.elapsed().as_secs_f64() * 1e3;
+        iterations = it + 1;
+    }
+    feas = tr.violation(&z, &pt.c, &pt.g);
+    Ok(SqpResult {
+        z,
+        status,
+        iterations,
+        qp_ms,
+        eval_ms,
+        kkt,
+        feas,
+        mult,
+    })
+}
