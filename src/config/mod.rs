@@ -83,10 +83,44 @@ pub fn read_toml<T: DeserializeOwned>(path: &Path) -> Result<T, ConfigError> {
 
 /// Parse TOML text (named `path` in messages) into `T`.
 pub fn parse_toml<T: DeserializeOwned>(path: &Path, text: &str) -> Result<T, ConfigError> {
-    toml::from_str(text).map_err(|e| ConfigError::Parse {
-        path: path.to_path_buf(),
-        message: e.to_string().trim_end().replace('\n', "\n    "),
+    toml::from_str(text).map_err(|e| {
+        let detail = e.message().trim_end().to_string();
+        let message = match e.span().and_then(|sp| key_at(text, sp.start)) {
+            Some((key, line)) => format!("key `{key}` (line {line}): {detail}"),
+            None => detail.replace("missing field", "missing key"),
+        };
+        ConfigError::Parse {
+            path: path.to_path_buf(),
+            message,
+        }
     })
+}
+
+/// The dotted key (with its enclosing `[table]`) of the `key = value` line holding byte
+/// `offset`, and the 1-based line number.
+fn key_at(text: &str, offset: usize) -> Option<(String, usize)> {
+    let offset = offset.min(text.len());
+    let line_start = text[..offset].rfind('\n').map(|i| i + 1).unwrap_or(0);
+    let line_no = text[..line_start].matches('\n').count() + 1;
+    let line = text[line_start..].lines().next()?;
+    let (key, _) = line.split_once('=')?;
+    let key = key.trim().trim_matches('"');
+    if key.is_empty() || key.starts_with('#') || key.starts_with('[') {
+        return None;
+    }
+    let table = text[..line_start]
+        .lines()
+        .rev()
+        .map(str::trim)
+        .find(|l| l.starts_with('[') && l.ends_with(']'))
+        .map(|l| l.trim_matches(|c| c == '[' || c == ']').trim().to_string());
+    Some((
+        match table {
+            Some(t) if !t.is_empty() => format!("{t}.{key}"),
+            _ => key.to_string(),
+        },
+        line_no,
+    ))
 }
 
 /// A range checker bound to one file.
