@@ -265,3 +265,46 @@ fn still_air_glide_matches_closed_form() {
         "ground distance",
     );
 }
+
+#[test]
+fn dual_number_jacobian_of_eq7_matches_central_differences() {
+    use nalgebra::SVector;
+    use num_dual::{jacobian, DualSVec64};
+    let m = FlightModel::new(Aircraft::paper(), WindField::new(WindProfile::PAPER));
+    let f = |z: SVector<DualSVec64<9>, 9>| {
+        let x = State::from_array([z[0], z[1], z[2], z[3], z[4], z[5]]);
+        let u = Control::from_array([z[6], z[7], z[8]]);
+        SVector::from(m.rates(&x, &u).to_array())
+    };
+    let f64f = |z: [f64; 9]| {
+        let x = State::from_array([z[0], z[1], z[2], z[3], z[4], z[5]]);
+        let u = Control::from_array([z[6], z[7], z[8]]);
+        m.rates(&x, &u).to_array()
+    };
+    let mut rng = Lcg(3);
+    for _ in 0..50 {
+        let z: [f64; 9] = [
+            rng.uniform(10.0, 25.0),
+            rng.uniform(-PI, PI),
+            rng.uniform(-0.6, 0.6),
+            rng.uniform(2.0, 30.0),
+            rng.uniform(-50.0, 50.0),
+            rng.uniform(-50.0, 50.0),
+            rng.uniform(-1.0, 1.0),
+            rng.uniform(0.0, 1.5),
+            rng.uniform(0.0, 30.0),
+        ];
+        let (_, jac) = jacobian(f, SVector::from(z));
+        for j in 0..9 {
+            let h = 1e-6 * (1.0 + z[j].abs());
+            let (mut zp, mut zm) = (z, z);
+            zp[j] += h;
+            zm[j] -= h;
+            let (fp, fm) = (f64f(zp), f64f(zm));
+            for i in 0..6 {
+                let fd = (fp[i] - fm[i]) / (2.0 * h);
+                assert_close(fd, jac[(i, j)], 1e-5, 1e-6, &format!("d f{i} / d z{j}"));
+            }
+        }
+    }
+}
