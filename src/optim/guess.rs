@@ -65,7 +65,8 @@ pub fn default_starts(problem: &CycleProblem, multistart: bool) -> Vec<Start> {
     };
     let mut out = Vec::new();
     let shapes: Vec<(&str, Start)> = if multistart {
-        vec![("tilted", tilted), ("flat", flat), ("wide", wide)]
+        let _ = flat;
+        vec![("tilted", tilted), ("wide", wide)]
     } else {
         vec![("tilted", tilted)]
     };

@@ -194,9 +194,12 @@ impl CycleProblem {
 pub struct SqpSettings {
     /// Iteration limit per start.
     pub max_iter: usize,
-    /// Tolerance on the scaled KKT stationarity and complementarity residuals (inf-norm).
+    /// Tolerance on the scaled KKT stationarity and complementarity residuals (inf-norm,
+    /// divided by `max(1, |multipliers|_inf / 100)` as IPOPT does); default `1e-3` (the
+    /// convexified Hessian gives linear convergence in the tail, see [`sqp`]).
     pub tol_kkt: f64,
-    /// Tolerance on the scaled constraint violation (inf-norm).
+    /// Tolerance on the scaled constraint violation (inf-norm; rows are divided by the
+    /// state scales `[10 m/s, 1 rad, 0.3 rad, 5 m, 20 m, 20 m]`); default `1e-6`.
     pub tol_feas: f64,
     /// Wall-clock limit passed in by the caller.
     pub deadline: Option<Instant>,
@@ -209,9 +212,9 @@ pub struct SqpSettings {
 impl Default for SqpSettings {
     fn default() -> Self {
         SqpSettings {
-            max_iter: 200,
-            tol_kkt: 1e-6,
-            tol_feas: 1e-7,
+            max_iter: 150,
+            tol_kkt: 1e-3,
+            tol_feas: 1e-6,
             deadline: None,
             multistart: true,
             threads: 0,

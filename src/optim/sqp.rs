@@ -12,13 +12,18 @@
 //! negative eigenvalues to 0; `delta` is a proximal term adapted to the line search (large
 //! after short steps, small after full steps).
 //!
-//! Globalisation: the l1 merit `phi = f + nu (|c|_1 + |min(g, 0)|_1)` with
-//! `nu >= 1.1 |(y, lambda)|_inf`, Armijo backtracking against the largest merit of the last
-//! four iterates (non-monotone, which avoids the Maratos effect near the solution).
+//! Globalisation: a filter line search (Fletcher-Leyffer, in the simplified form of
+//! Waechter-Biegler) on the pair (l1 constraint violation, objective), with an Armijo
+//! condition on the objective when the step is an "f-type" step; it does not suffer the
+//! Maratos effect of an l1 merit near the solution. When the linearised constraints are
+//! inconsistent the elastic QP (Sl1QP: slacks on every row, penalised) gives the step.
 //!
 //! Termination (all in scaled variables and rows): constraint violation `<= tol_feas`,
-//! Lagrangian stationarity `|grad f + J^T mult|_inf <= tol_kkt`, complementarity
-//! `max lambda_i g_i <= tol_kkt`.
+//! and the Lagrangian stationarity `|grad f + J^T mult|_inf` and the complementarity
+//! `max |lambda_i g_i|`, both divided by `s_d = max(1, |mult|_inf / 100)`, `<= tol_kkt`.
+//! `DYNSOAR_SQP_TRACE=1` prints one line per iteration on stderr (a debugging aid).
+
+#![allow(clippy::needless_range_loop)]
 
 use super::transcription::{StageEval, Transcription, NW, STATE_SCALE};
 use super::{Multipliers, OptimError, SolveStatus, SqpSettings};
@@ -131,13 +136,10 @@ fn evaluate(tr: &Transcription, z: &[f64], y: &[f64], lam: &[f64]) -> Point {
 
 /// Clip the eigenvalues of a symmetric matrix to `>= 0`.
 fn clip_psd(h: &[[f64; NW]; NW]) -> [[f64; NW]; NW] {
-    let mirror = std::env::var_os("DYNSOAR_MIRROR").is_some();
     let m = nalgebra::SMatrix::<f64, NW, NW>::from_fn(|r, c| 0.5 * (h[r][c] + h[c][r]));
     let eig = m.symmetric_eigen();
     let mut out = [[0.0; NW]; NW];
-    let vals = eig
-        .eigenvalues
-        .map(|v| if mirror { v.abs() } else { v.max(0.0) });
+    let vals = eig.eigenvalues.map(|v| v.max(0.0));
     for (i, &l) in vals.iter().enumerate() {
         if l == 0.0 {
             continue;
@@ -355,6 +357,100 @@ fn clamp_to_bounds(tr: &Transcription, z: &mut [f64]) {
     }
 }
 
+type QpOut = Result<(SolverStatus, Vec<f64>, Vec<f64>), OptimError>;
+
+fn qp_settings(deadline: Option<Instant>) -> DefaultSettings<f64> {
+    let mut settings = DefaultSettings::<f64> {
+        verbose: false,
+        presolve_enable: false,
+        input_sparse_dropzeros: false,
+        max_iter: 100,
+        ..DefaultSettings::default()
+    };
+    if let Some(dl) = deadline {
+        let rem = dl.saturating_duration_since(Instant::now()).as_secs_f64();
+        settings.time_limit = rem.max(1e-3);
+    }
+    settings
+}
+
+/// One QP by Clarabel: status, primal `x`, duals `z`.
+fn solve_qp(
+    p: &CscMatrix<f64>,
+    q: &[f64],
+    a: &CscMatrix<f64>,
+    b: &[f64],
+    cones: &[SupportedConeT<f64>],
+    deadline: Option<Instant>,
+) -> QpOut {
+    let mut solver = DefaultSolver::new(p, q, a, b, cones, qp_settings(deadline))
+        .map_err(|e| OptimError::Backend(format!("{e:?}")))?;
+    solver.solve();
+    Ok((
+        solver.solution.status,
+        solver.solution.x.clone(),
+        solver.solution.z.clone(),
+    ))
+}
+
+/// The elastic (Sl1QP) version of the QP, always feasible: the equality rows get slacks
+/// `c + J d = p - r` and the inequality rows `g + J d + w >= 0`, `p, r, w >= 0`, penalised by
+/// `nu_e` per unit. Returns the step `d` and the duals of the original rows.
+#[allow(clippy::too_many_arguments)]
+fn solve_elastic(
+    p: &CscMatrix<f64>,
+    q: &[f64],
+    a: &CscMatrix<f64>,
+    b: &[f64],
+    ne: usize,
+    ni: usize,
+    nu_e: f64,
+    deadline: Option<Instant>,
+) -> QpOut {
+    let n = a.n;
+    let m = a.m;
+    let ns = 2 * ne + ni;
+    let (mut ii, mut jj, mut vv) = (Vec::new(), Vec::new(), Vec::new());
+    for c in 0..n {
+        for k in a.colptr[c]..a.colptr[c + 1] {
+            ii.push(a.rowval[k]);
+            jj.push(c);
+            vv.push(a.nzval[k]);
+        }
+    }
+    for r in 0..ne {
+        // -p + r on the equality rows.
+        ii.push(r);
+        jj.push(n + r);
+        vv.push(-1.0);
+        ii.push(r);
+        jj.push(n + ne + r);
+        vv.push(1.0);
+    }
+    for r in 0..ni {
+        ii.push(ne + r);
+        jj.push(n + 2 * ne + r);
+        vv.push(-1.0);
+    }
+    for s in 0..ns {
+        ii.push(m + s);
+        jj.push(n + s);
+        vv.push(-1.0);
+    }
+    let a2 = CscMatrix::new_from_triplets(m + ns, n + ns, ii, jj, vv);
+    let mut colptr = p.colptr.clone();
+    let last = colptr[n];
+    colptr.extend(std::iter::repeat(last).take(ns));
+    let p2 = CscMatrix::new(n + ns, n + ns, colptr, p.rowval.clone(), p.nzval.clone());
+    let mut q2 = q.to_vec();
+    q2.extend(std::iter::repeat(nu_e).take(ns));
+    let mut b2 = b.to_vec();
+    b2.extend(std::iter::repeat(0.0).take(ns));
+    let cones = vec![ZeroConeT(ne), NonnegativeConeT(m - ne + ns)];
+    let (st, x, z) = solve_qp(&p2, &q2, &a2, &b2, &cones, deadline)?;
+    Ok((st, x[..n].to_vec(), z[..m].to_vec()))
+}
+
 /// Run the SQP from `z0` (physical units).
 pub fn solve(
     tr: &Transcription,
@@ -403,6 +499,10 @@ pub fn solve(
     let mut nu = 1.0f64;
     let mut delta = 1e-4f64;
     let mut history: Vec<(f64, f64)> = Vec::new();
+    let use_merit = std::env::var_os("DYNSOAR_MERIT").is_some();
+    let mut filter: Vec<(f64, f64)> = Vec::new();
+    let mut prev_d = vec![0.0; n];
+    let theta0 = l1_violation(&pt.c, &pt.g);
     let mut status = SolveStatus::MaxIterations;
     let mut kkt = f64::INFINITY;
     let mut feas;
@@ -422,32 +522,29 @@ pub fn solve(
         // Solve the QP; on failure raise the proximal term and retry.
         let mut sol = None;
         let mut last_status = SolverStatus::Unsolved;
+        let mut elastic = false;
         for _attempt in 0..4 {
             let p_vals = p_values(tr, &z, &pt, &lam, delta);
             let p_mat = p_pat.matrix(&p_vals);
-            let mut settings = DefaultSettings::<f64> {
-                verbose: false,
-                presolve_enable: false,
-                input_sparse_dropzeros: false,
-                max_iter: 100,
-                ..DefaultSettings::default()
-            };
-            if let Some(dl) = set.deadline {
-                let rem = dl.saturating_duration_since(Instant::now()).as_secs_f64();
-                settings.time_limit = rem.max(1e-3);
-            }
             let tq = Instant::now();
-            let mut solver = DefaultSolver::new(&p_mat, &q, &a_mat, &b, &cones, settings)
-                .map_err(|e| OptimError::Backend(format!("{e:?}")))?;
-            solver.solve();
+            let r = if elastic {
+                let nu_e = (10.0 * nu).max(100.0);
+                solve_elastic(&p_mat, &q, &a_mat, &b, ne, ni, nu_e, set.deadline)
+            } else {
+                solve_qp(&p_mat, &q, &a_mat, &b, &cones, set.deadline)
+            };
             qp_ms += tq.elapsed().as_secs_f64() * 1e3;
-            last_status = solver.solution.status;
+            let (st, x, zz) = r?;
+            last_status = st;
             match last_status {
                 SolverStatus::Solved | SolverStatus::AlmostSolved => {
-                    sol = Some((solver.solution.x.clone(), solver.solution.z.clone()));
+                    sol = Some((x, zz));
                     break;
                 }
-                SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => break,
+                SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+                    elastic = true;
+                }
+                SolverStatus::MaxTime => break,
                 _ => delta = (delta * 10.0).max(1e-3),
             }
         }
@@ -483,12 +580,48 @@ pub fn solve(
             }
         }
         let stat_inf = stat.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        if trace {
+            let (jm, _) = stat.iter().enumerate().fold((0, 0.0f64), |a, (j, v)| {
+                if v.abs() > a.1 {
+                    (j, v.abs())
+                } else {
+                    a
+                }
+            });
+            let (jd, _) = d.iter().enumerate().fold((0, 0.0f64), |a, (j, v)| {
+                if v.abs() > a.1 {
+                    (j, v.abs())
+                } else {
+                    a
+                }
+            });
+            let (jz, vz) = zq.iter().enumerate().fold((0, 0.0f64), |a, (j, v)| {
+                if v.abs() > a.1 {
+                    (j, v.abs())
+                } else {
+                    a
+                }
+            });
+            eprintln!("   max mult row {jz} ({vz:.3e}) of ne {ne} ni {ni}");
+            eprintln!(
+                "   max stat at var {} (k {} j {}), max step at var {} (k {} j {})",
+                jm,
+                jm / 9,
+                jm % 9,
+                jd,
+                jd / 9,
+                jd % 9
+            );
+        }
         let mut comp = 0.0f64;
         for (i, bi) in b.iter().enumerate().skip(ne) {
             comp = comp.max((zq[i] * bi).abs());
         }
         feas = tr.violation(&z, &pt.c, &pt.g);
-        kkt = stat_inf.max(comp);
+        // IPOPT-style scaling of the dual residuals by the multipliers' size.
+        let mult_inf = zq.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let s_d = (mult_inf / 100.0).max(1.0);
+        kkt = (stat_inf / s_d).max(comp / s_d);
         let step_inf = d.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         if feas <= set.tol_feas && kkt <= set.tol_kkt {
             mult = Multipliers {
@@ -505,11 +638,7 @@ pub fn solve(
             .iter()
             .chain(lam_new.iter())
             .fold(0.0f64, |m, v| m.max(v.abs()));
-        nu = if std::env::var_os("DYNSOAR_NUDEC").is_some() {
-            (0.5 * nu).max(1.1 * mmax + 1e-3)
-        } else {
-            nu.max(1.1 * mmax + 1e-3)
-        };
+        nu = nu.max(1.1 * mmax + 1e-3);
         let viol = l1_violation(&pt.c, &pt.g);
         let phi0 = pt.f + nu * viol;
         history.push((pt.f, viol));
@@ -525,18 +654,66 @@ pub fn solve(
         let mut alpha = 1.0;
         let mut accepted = None;
         let te = Instant::now();
+        let gd = q.iter().zip(&d).map(|(a, b)| a * b).sum::<f64>();
+        let theta_max = 1e4 * theta0.max(1.0);
         while alpha >= 1e-5 {
             let zt: Vec<f64> = (0..n).map(|j| z[j] + alpha * d[j] * tr.scale[j]).collect();
             let (ft, ct, gt) = tr.eval(&zt);
-            let phit = ft + nu * l1_violation(&ct, &gt);
-            if phit.is_finite() && phit <= phi_ref + 1e-4 * alpha * dphi.min(0.0) {
-                accepted = Some(zt);
+            let tht = l1_violation(&ct, &gt);
+            let ok = if use_merit {
+                let phit = ft + nu * tht;
+                phit.is_finite() && phit <= phi_ref + 1e-4 * alpha * dphi.min(0.0)
+            } else if !(ft.is_finite() && tht.is_finite()) || tht > theta_max {
+                false
+            } else if filter.iter().any(|&(th, fv)| tht >= th && ft >= fv) {
+                false
+            } else {
+                let f_type = gd < 0.0 && alpha * (-gd) > viol.powf(1.1);
+                if f_type {
+                    ft <= pt.f + 1e-4 * alpha * gd
+                } else {
+                    let acc = tht <= (1.0 - 1e-5) * viol || ft <= pt.f - 1e-5 * viol;
+                    if acc {
+                        filter.push(((1.0 - 1e-5) * viol, pt.f - 1e-5 * viol));
+                    }
+                    acc
+                }
+            };
+            if ok {
+                // Extrapolation: the convexified model over-estimates curvature, so a full
+                // step along a persistent direction is often too short; try longer ones
+                // while the objective keeps falling and the violation stays small.
+                let mut best = (zt, ft, tht);
+                if alpha >= 1.0 && !use_merit && gd < 0.0 {
+                    let mut a2 = 2.0;
+                    while a2 <= 8.0 {
+                        let z2: Vec<f64> = (0..n).map(|j| z[j] + a2 * d[j] * tr.scale[j]).collect();
+                        if (0..n).any(|j| z2[j] < tr.lb[j] || z2[j] > tr.ub[j]) {
+                            break;
+                        }
+                        let (f2, c2, g2) = tr.eval(&z2);
+                        let th2 = l1_violation(&c2, &g2);
+                        if f2.is_finite() && f2 < best.1 && th2 <= best.2.max(viol).max(1e-6) {
+                            best = (z2, f2, th2);
+                            alpha = a2;
+                            a2 *= 2.0;
+                        } else {
+                            break;
+                        }
+                    }
+                }
+                accepted = Some(best.0);
                 break;
             }
             alpha *= 0.5;
         }
         eval_ms += te.elapsed().as_secs_f64() * 1e3;
         if trace {
+            let dot: f64 = d.iter().zip(&prev_d).map(|(a, b)| a * b).sum();
+            let n1: f64 = d.iter().map(|a| a * a).sum::<f64>().sqrt();
+            let n2: f64 = prev_d.iter().map(|a| a * a).sum::<f64>().sqrt();
+            eprintln!("   cos(d, d_prev) {:.3}", dot / (n1 * n2 + 1e-300));
+            prev_d.clone_from(&d);
             eprintln!(
                 "it {it:3} f {:+.6} viol {:.2e} kkt {:.2e} (stat {:.2e} comp {:.2e}) |d| {:.2e} alpha {:.3e} delta {:.1e} nu {:.2e}",
                 pt.f, feas, kkt, stat_inf, comp, step_inf, alpha, delta, nu

@@ -22,6 +22,8 @@
 //! Bounds `lb <= z <= ub` separately ([`Transcription::lb`], [`Transcription::ub`]).
 //! Objective (scaled): `f = -E_sp / t_f / 10 W` (average power) or `-E_sp / 100 J`.
 
+#![allow(clippy::needless_range_loop)]
+
 use super::{CycleProblem, Objective};
 use crate::physics::dynamics::{Control, State};
 use crate::physics::energy::EnergyTotals;
@@ -35,6 +37,11 @@ pub const POWER_SCALE_W: f64 = 10.0;
 pub const ENERGY_SCALE_J: f64 = 100.0;
 /// Scales of `[V, psi, gamma, h, x, y]`.
 pub const STATE_SCALE: [f64; 6] = [10.0, 1.0, 0.3, 5.0, 20.0, 20.0];
+
+/// Default weight of the thrust regularisation `eps sum_k (T_k / T_max)^2 / M` added to the
+/// scaled objective: at most `eps * 10 W` of average power, and it makes the singular
+/// (interior-thrust) arcs of the otherwise linear-in-thrust problem well posed.
+pub const THRUST_REG: f64 = 1e-3;
 
 /// Number of stage variables `w_k = [x_k, u_k, t_f]`.
 pub const NW: usize = 10;
@@ -73,6 +80,8 @@ pub struct Transcription<'a> {
     pub lb: Vec<f64>,
     /// Upper bounds (physical; `+inf` when free).
     pub ub: Vec<f64>,
+    /// Weight of the thrust regularisation in the scaled objective.
+    pub thrust_reg: f64,
 }
 
 impl<'a> Transcription<'a> {
@@ -119,6 +128,7 @@ impl<'a> Transcription<'a> {
             scale,
             lb,
             ub,
+            thrust_reg: THRUST_REG,
         }
     }
 
@@ -183,6 +193,9 @@ impl<'a> Transcription<'a> {
             Objective::AvgPower => -(esp / tf) * (1.0 / POWER_SCALE_W),
             Objective::CycleEnergy => -esp * (1.0 / ENERGY_SCALE_J),
         };
+        // Thrust regularisation (see [`THRUST_REG`]): makes singular thrust arcs well posed.
+        let tn = w[8] * (1.0 / p.ocp.thrust_max_n.max(1.0));
+        let obj = obj + tn * tn * (self.thrust_reg / self.m as f64);
         (xe.to_array(), e, obj)
     }
 
