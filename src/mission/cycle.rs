@@ -7,10 +7,10 @@ use crate::config::aircraft::AircraftFile;
 use crate::config::environment::EnvironmentFile;
 use crate::physics::energy::EnergyTotals;
 use crate::physics::sun::Sun;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Which objective the cycle optimiser maximises (NOTES.md: eq. 32 needs `t_f` bounds).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum ObjectiveChoice {
     /// Cycle-average net power `E_sp / t_f` (default; the meaningful one for a mission).
@@ -21,7 +21,7 @@ pub enum ObjectiveChoice {
 }
 
 /// Optimiser settings a mission run passes through (all optional: `None` = optimiser default).
-#[derive(Debug, Clone, PartialEq, Serialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 pub struct SolveSettings {
     /// Eq. 36 clearance `h_min`, m.
     pub h_min_m: Option<f64>,
@@ -68,7 +68,7 @@ pub struct CycleConditions {
 }
 
 /// One node of a cycle trajectory, wind-aligned paper frame.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TrajPoint {
     /// Time in the cycle, s.
     pub t_s: f64,
@@ -87,7 +87,7 @@ pub struct TrajPoint {
 }
 
 /// What the mission keeps of one optimised cycle.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CycleSummary {
     /// Solver status name.
     pub status: String,

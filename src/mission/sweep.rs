@@ -5,10 +5,10 @@ use crate::mission::budget::{size_from_table, PowerTable, Sizing};
 use crate::mission::cycle::{CycleConditions, CycleSolver, CycleSummary, MissionError};
 use crate::physics::battery::PowerSystem;
 use crate::physics::sun::{paper_sun, Sun};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// The site and day of a sweep.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct DaySite {
     /// Latitude, deg.
     pub lat_deg: f64,
@@ -28,7 +28,7 @@ impl DaySite {
 }
 
 /// How the sweep starts its solves.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum WarmPolicy {
     /// Multistart at the first time, then each time from its neighbour (falls back to a
@@ -39,7 +39,7 @@ pub enum WarmPolicy {
 }
 
 /// One time of the sweep.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DayPoint {
     /// Solar time, h.
     pub solar_time_h: f64,
@@ -54,7 +54,7 @@ pub struct DayPoint {
 }
 
 /// A whole day.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DaySweep {
     /// Site and day.
     pub site: DaySite,
@@ -112,7 +112,7 @@ impl DaySweep {
 
 /// Solar times `0, step, 2 step, ...` below 24 h.
 pub fn times_of_day(step_h: f64) -> Result<Vec<f64>, MissionError> {
-    if !(step_h.is_finite() && step_h >= 0.05 && step_h <= 24.0) {
+    if !(step_h.is_finite() && (0.05..=24.0).contains(&step_h)) {
         return Err(MissionError::Invalid(format!(
             "time step {step_h} h (allowed 0.05 ..= 24)"
         )));
