@@ -1,32 +1,139 @@
-//! [`CycleSolver`] over the cycle optimiser. Until `crate::optim::solve_cycle` is on main this
-//! reports that the optimiser is unavailable.
+//! [`CycleSolver`] over the cycle optimiser [`crate::optim::solve_cycle`]: the scenario's
+//! aircraft and wind, the sun of each time of day, the mission's optimiser settings; the
+//! no-DS variant is [`crate::optim::CycleProblem::without_wind`] (same aircraft, same sun).
 
-use crate::mission::cycle::{CycleConditions, CycleSolver, CycleSummary, MissionError, Scenario};
+use crate::mission::cycle::{
+    CycleConditions, CycleSolver, CycleSummary, MissionError, ObjectiveChoice, Scenario, TrajPoint,
+};
+use crate::optim::{
+    problem_with_sun, solve_cycle, CycleProblem, CycleSolution, Objective, OcpSettings, SqpSettings,
+};
 
 /// The optimiser behind the mission commands.
 #[derive(Debug, Clone)]
 pub struct OptimSolver {
-    _scenario: Scenario,
+    scenario: Scenario,
+    ocp: OcpSettings,
+    sqp: SqpSettings,
 }
 
 impl OptimSolver {
-    /// A solver for `scenario`.
+    /// A solver for `scenario`: the optimiser's defaults for the aircraft, overridden by the
+    /// scenario's settings.
     pub fn new(scenario: &Scenario) -> Result<Self, MissionError> {
+        let ac = scenario.aircraft.aircraft();
+        let mut ocp = OcpSettings::for_aircraft(&ac);
+        let s = &scenario.solve;
+        if let Some(v) = s.h_min_m {
+            ocp.h_min_m = v;
+        }
+        if let Some(v) = s.thrust_max_n {
+            ocp.thrust_max_n = v;
+        }
+        if let Some(v) = s.v_min_mps {
+            ocp.v_min_mps = v;
+        }
+        if let Some(v) = s.tf_min_s {
+            ocp.tf_min_s = v;
+        }
+        if let Some(v) = s.tf_max_s {
+            ocp.tf_max_s = v;
+        }
+        if let Some(v) = s.nodes {
+            ocp.nodes = v;
+        }
+        ocp.free_heading = s.free_heading;
+        ocp.objective = match s.objective {
+            ObjectiveChoice::AvgPower => Objective::AvgPower,
+            ObjectiveChoice::CycleEnergy => Objective::CycleEnergy,
+        };
+        if ocp.tf_min_s > ocp.tf_max_s {
+            return Err(MissionError::Invalid(format!(
+                "t_f bounds {} > {} s",
+                ocp.tf_min_s, ocp.tf_max_s
+            )));
+        }
+        let mut sqp = SqpSettings::default();
+        if let Some(n) = s.max_iter {
+            sqp.max_iter = n;
+        }
         Ok(OptimSolver {
-            _scenario: scenario.clone(),
+            scenario: scenario.clone(),
+            ocp,
+            sqp,
         })
+    }
+
+    /// The optimiser settings in use.
+    pub fn ocp(&self) -> &OcpSettings {
+        &self.ocp
+    }
+
+    /// The cycle problem for `when`.
+    pub fn problem(&self, when: &CycleConditions) -> CycleProblem {
+        // The sun of `when` is already attenuated.
+        let mut p = problem_with_sun(
+            &self.scenario.aircraft,
+            self.scenario.env.wind_field(),
+            &when.sun,
+            1.0,
+            self.ocp.clone(),
+        );
+        p.model.rho_kg_m3 = self.scenario.env.air.rho_kg_m3;
+        p.model.g_mps2 = self.scenario.env.air.g_mps2;
+        if when.with_wind {
+            p
+        } else {
+            p.without_wind()
+        }
+    }
+}
+
+/// What the mission keeps of an optimiser solution.
+pub fn summarise(sol: &CycleSolution) -> CycleSummary {
+    let trajectory = sol
+        .t_s
+        .iter()
+        .zip(&sol.states)
+        .map(|(&t_s, x)| TrajPoint {
+            t_s,
+            x_m: x.x_m,
+            y_m: x.y_m,
+            h_m: x.h_m,
+            v_mps: x.v_mps,
+            psi_deg: x.psi_rad.to_degrees(),
+            gamma_deg: x.gamma_rad.to_degrees(),
+        })
+        .collect();
+    CycleSummary {
+        status: sol.status.as_str().to_string(),
+        converged: sol.converged,
+        tf_s: sol.tf_s,
+        energy: sol.energy,
+        p_thrust_max_w: sol.p_thrust_max_w,
+        min_clearance_m: sol.min_clearance_m,
+        iterations: sol.iterations,
+        solve_ms: sol.solve_ms,
+        turn_sign: sol.turn_sign,
+        trajectory,
     }
 }
 
 impl CycleSolver for OptimSolver {
-    type Warm = ();
+    type Warm = CycleSolution;
+
     fn solve(
         &self,
-        _when: &CycleConditions,
-        _warm: Option<&()>,
-    ) -> Result<(CycleSummary, ()), MissionError> {
-        Err(MissionError::Optimiser(
-            "the cycle optimiser (dynsoar::optim::solve_cycle) is not built yet".into(),
-        ))
+        when: &CycleConditions,
+        warm: Option<&CycleSolution>,
+    ) -> Result<(CycleSummary, CycleSolution), MissionError> {
+        let problem = self.problem(when);
+        let mut sqp = self.sqp.clone();
+        if let Some(t) = self.scenario.solve.time_limit_s {
+            sqp.deadline = Some(std::time::Instant::now() + std::time::Duration::from_secs_f64(t));
+        }
+        let sol = solve_cycle(&problem, &sqp, warm)
+            .map_err(|e| MissionError::Optimiser(e.to_string()))?;
+        Ok((summarise(&sol), sol))
     }
 }
