@@ -1,9 +1,321 @@
-//! Placeholder: filled by the issue that owns `params/companion`.
+//! `params/companion/*.toml`: settings of the on-board companion (`dynsoar companion`).
+//!
+//! The values here are the start-up defaults. The ones a pilot tunes in flight are also
+//! companion MAVLink parameters (`DS_ENABLE`, `DS_HMIN`, ...); those persist to the
+//! parameter file named in `[params]` and, once set there, override this file.
 
-use super::ConfigError;
-use std::path::Path;
+use super::{read_toml, Checker, ConfigError};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
 
-/// Load and validate (placeholder: accepts any TOML table).
-pub fn load(path: &Path) -> Result<toml::Table, ConfigError> {
-    super::read_toml(path)
+/// The default companion settings, embedded (same as `params/companion/default.toml`).
+pub const DEFAULT_TOML: &str = include_str!("../../params/companion/default.toml");
+
+/// A companion settings file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CompanionFile {
+    /// MAVLink identity and link health.
+    pub link: LinkFile,
+    /// The wind field assumed until the estimator is trusted.
+    pub wind: InitialWindFile,
+    /// Wind and solar estimation.
+    pub estimator: EstimatorFile,
+    /// Engagement envelope and safety limits.
+    pub envelope: EnvelopeFile,
+    /// The on-board cycle planner.
+    pub planner: PlannerFile,
+    /// Feedback gains of the cycle tracker.
+    pub tracker: TrackerFile,
+    /// Persistence of the MAVLink parameters.
+    #[serde(default)]
+    pub params: ParamsFile,
+}
+
+/// `[link]` table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkFile {
+    /// Our system id; 0 takes the vehicle's (from its heartbeat). Range 0-255.
+    pub system_id: u8,
+    /// Our component id (191 = `MAV_COMP_ID_ONBOARD_COMPUTER`). Range 1-255.
+    pub component_id: u8,
+    /// Autopilot heartbeat / link loss timeout, s of flight time. Range 0.5-30.
+    pub heartbeat_timeout_s: f64,
+    /// Rate requested for ATTITUDE, GLOBAL_POSITION_INT and VFR_HUD, Hz; every ATTITUDE
+    /// produces one setpoint while engaged, so this is the setpoint rate. Range 20-100.
+    pub state_rate_hz: f64,
+    /// Rate requested for WIND, Hz. Range 0.5-50.
+    pub wind_rate_hz: f64,
+    /// Rate requested for BATTERY_STATUS and SYSTEM_TIME, Hz. Range 0.2-20.
+    pub battery_rate_hz: f64,
+    /// NAMED_VALUE_FLOAT telemetry rate, Hz (1-2 recommended). Range 0.1-10.
+    pub telemetry_rate_hz: f64,
+}
+
+/// `[wind]` table: the configured wind profile (eq. 1).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitialWindFile {
+    /// `V_R`, m/s. Range 0-40.
+    pub v_ref_mps: f64,
+    /// `H_R`, m. Range 1-500.
+    pub h_ref_m: f64,
+    /// `p`. Range 0.01-1.
+    pub exponent: f64,
+}
+
+/// `[estimator]` table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EstimatorFile {
+    /// Forgetting factor of the wind-profile least squares, per sample. Range 0.9-1.
+    pub forgetting: f64,
+    /// Weight of the configured `(V_R, p)` as a prior, in samples. Range 0-1000.
+    pub prior_weight: f64,
+    /// Standard deviation of `ln(h / H_R)` over the remembered samples needed to fit `p`.
+    /// Range 0.01-5.
+    pub min_log_height_spread: f64,
+    /// Effective number of samples needed before the fit is trusted. Range 3-100000.
+    pub min_samples: f64,
+    /// Confidence (0..1) from which the fitted `p` replaces the configured one. Range 0-1.
+    pub trust_confidence: f64,
+    /// Forgetting factor of the solar attenuation fit, per sample. Range 0.5-1.
+    pub solar_forgetting: f64,
+    /// Smallest modelled panel power used for the attenuation fit, W. Range 0-1000.
+    pub solar_min_model_w: f64,
+}
+
+/// `[envelope]` table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EnvelopeFile {
+    /// `DS_HMIN`: height floor, m; steering stops below `h_min + h_margin`. Range 0.2-100.
+    pub h_min_m: f64,
+    /// `DS_HMARGIN`: margin above the floor, m. Range 0-50.
+    pub h_margin_m: f64,
+    /// Extra wingtip clearance the planner keeps above `h_min + h_margin`, m. Range 0-50.
+    pub plan_clearance_m: f64,
+    /// Airspeed range in which DS may engage, m/s.
+    pub v_min_mps: f64,
+    /// Upper airspeed for engaging, m/s. Range 1-100.
+    pub v_max_mps: f64,
+    /// `DS_WMIN`: smallest `V_R` for DS, m/s. Range 0-40.
+    pub wind_min_mps: f64,
+    /// Largest `V_R` for DS, m/s. Range 0-60.
+    pub wind_max_mps: f64,
+    /// Joining tolerance on height against the plan at the current phase, m. Range 0.1-100.
+    pub join_height_m: f64,
+    /// Joining tolerance on airspeed, m/s. Range 0.1-50.
+    pub join_speed_mps: f64,
+    /// `DS_GAINMIN`: smallest gain of average net power over the no-wind plan for DS, W.
+    /// Range -1000-1000.
+    pub min_gain_w: f64,
+}
+
+/// `[planner]` table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlannerFile {
+    /// Collocation nodes `M`. Range 10-400.
+    pub nodes: usize,
+    /// Wall-clock deadline of one solve, s. Range 0.1-600.
+    pub deadline_s: f64,
+    /// SQP iteration limit. Range 1-10000.
+    pub max_iter: usize,
+    /// `DS_OBJ`: 0 = average power `E_sp / t_f`, 1 = cycle energy `E_sp` (eq. 32).
+    pub objective: u8,
+    /// `DS_RP_CYC`: re-plan at least every this many cycles. Range 1-1000.
+    pub replan_cycles: f64,
+    /// `DS_RP_VR`: re-plan when `V_R` moved by this much, m/s. Range 0.01-20.
+    pub replan_v_ref_mps: f64,
+    /// `DS_RP_P`: re-plan when `p` moved by this much. Range 0.001-1.
+    pub replan_exponent: f64,
+    /// `DS_RP_SUN`: re-plan when `I_1` moved by this fraction. Range 0.001-10.
+    pub replan_sun_frac: f64,
+    /// `DS_RP_SOC`: re-plan when the battery's state of charge moved by this fraction.
+    /// Range 0.001-1.
+    pub replan_soc: f64,
+    /// Shortest interval between two solves, s of flight time. Range 0-600.
+    pub min_interval_s: f64,
+}
+
+/// `[tracker]` table: feed-forward from the plan plus these feedback gains.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrackerFile {
+    /// `DS_KH`: pitch per metre of height error, rad/m. Range 0-1.
+    pub k_height_rad_per_m: f64,
+    /// Pitch per rad of flight-path-angle error. Range 0-5.
+    pub k_gamma: f64,
+    /// Pitch per m/s of airspeed error (nose down when slow), rad s/m. Range 0-1.
+    pub k_speed_rad_s_per_m: f64,
+    /// `DS_KE`: thrust per unit of specific-energy error, 1/s (T += m k e / V). Range 0-10.
+    pub k_energy_per_s: f64,
+    /// Largest feedback correction of pitch, rad. Range 0-1.
+    pub max_pitch_correction_rad: f64,
+}
+
+/// `[params]` table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct ParamsFile {
+    /// Where MAVLink parameter values persist; relative paths are taken from the working
+    /// directory; none keeps them in memory only.
+    #[serde(default)]
+    pub file: Option<PathBuf>,
+}
+
+impl CompanionFile {
+    /// Check every value against its range.
+    pub fn validate(&self, path: &Path) -> Result<(), ConfigError> {
+        let c = Checker::new(path);
+        let l = &self.link;
+        c.range("link.component_id", l.component_id as f64, 1.0, 255.0, "")?;
+        c.range(
+            "link.heartbeat_timeout_s",
+            l.heartbeat_timeout_s,
+            0.5,
+            30.0,
+            " s",
+        )?;
+        c.range("link.state_rate_hz", l.state_rate_hz, 20.0, 100.0, " Hz")?;
+        c.range("link.wind_rate_hz", l.wind_rate_hz, 0.5, 50.0, " Hz")?;
+        c.range("link.battery_rate_hz", l.battery_rate_hz, 0.2, 20.0, " Hz")?;
+        c.range("link.telemetry_rate_hz", l.telemetry_rate_hz, 0.1, 10.0, " Hz")?;
+        let w = &self.wind;
+        c.range("wind.v_ref_mps", w.v_ref_mps, 0.0, 40.0, " m/s")?;
+        c.range("wind.h_ref_m", w.h_ref_m, 1.0, 500.0, " m")?;
+        c.range("wind.exponent", w.exponent, 0.01, 1.0, "")?;
+        let e = &self.estimator;
+        c.range("estimator.forgetting", e.forgetting, 0.9, 1.0, "")?;
+        c.range("estimator.prior_weight", e.prior_weight, 0.0, 1000.0, "")?;
+        c.range(
+            "estimator.min_log_height_spread",
+            e.min_log_height_spread,
+            0.01,
+            5.0,
+            "",
+        )?;
+        c.range("estimator.min_samples", e.min_samples, 3.0, 100000.0, "")?;
+        c.range("estimator.trust_confidence", e.trust_confidence, 0.0, 1.0, "")?;
+        c.range("estimator.solar_forgetting", e.solar_forgetting, 0.5, 1.0, "")?;
+        c.range(
+            "estimator.solar_min_model_w",
+            e.solar_min_model_w,
+            0.0,
+            1000.0,
+            " W",
+        )?;
+        let v = &self.envelope;
+        c.range("envelope.h_min_m", v.h_min_m, 0.2, 100.0, " m")?;
+        c.range("envelope.h_margin_m", v.h_margin_m, 0.0, 50.0, " m")?;
+        c.range(
+            "envelope.plan_clearance_m",
+            v.plan_clearance_m,
+            0.0,
+            50.0,
+            " m",
+        )?;
+        c.range("envelope.v_min_mps", v.v_min_mps, 1.0, 100.0, " m/s")?;
+        c.range("envelope.v_max_mps", v.v_max_mps, v.v_min_mps, 100.0, " m/s")?;
+        c.range("envelope.wind_min_mps", v.wind_min_mps, 0.0, 40.0, " m/s")?;
+        c.range(
+            "envelope.wind_max_mps",
+            v.wind_max_mps,
+            v.wind_min_mps,
+            60.0,
+            " m/s",
+        )?;
+        c.range("envelope.join_height_m", v.join_height_m, 0.1, 100.0, " m")?;
+        c.range("envelope.join_speed_mps", v.join_speed_mps, 0.1, 50.0, " m/s")?;
+        c.range("envelope.min_gain_w", v.min_gain_w, -1000.0, 1000.0, " W")?;
+        let p = &self.planner;
+        c.range("planner.nodes", p.nodes as f64, 10.0, 400.0, "")?;
+        c.range("planner.deadline_s", p.deadline_s, 0.1, 600.0, " s")?;
+        c.range("planner.max_iter", p.max_iter as f64, 1.0, 10000.0, "")?;
+        c.range("planner.objective", p.objective as f64, 0.0, 1.0, "")?;
+        c.range("planner.replan_cycles", p.replan_cycles, 1.0, 1000.0, "")?;
+        c.range(
+            "planner.replan_v_ref_mps",
+            p.replan_v_ref_mps,
+            0.01,
+            20.0,
+            " m/s",
+        )?;
+        c.range("planner.replan_exponent", p.replan_exponent, 0.001, 1.0, "")?;
+        c.range("planner.replan_sun_frac", p.replan_sun_frac, 0.001, 10.0, "")?;
+        c.range("planner.replan_soc", p.replan_soc, 0.001, 1.0, "")?;
+        c.range("planner.min_interval_s", p.min_interval_s, 0.0, 600.0, " s")?;
+        let t = &self.tracker;
+        c.range(
+            "tracker.k_height_rad_per_m",
+            t.k_height_rad_per_m,
+            0.0,
+            1.0,
+            " rad/m",
+        )?;
+        c.range("tracker.k_gamma", t.k_gamma, 0.0, 5.0, "")?;
+        c.range(
+            "tracker.k_speed_rad_s_per_m",
+            t.k_speed_rad_s_per_m,
+            0.0,
+            1.0,
+            "",
+        )?;
+        c.range("tracker.k_energy_per_s", t.k_energy_per_s, 0.0, 10.0, " 1/s")?;
+        c.range(
+            "tracker.max_pitch_correction_rad",
+            t.max_pitch_correction_rad,
+            0.0,
+            1.0,
+            " rad",
+        )?;
+        Ok(())
+    }
+}
+
+/// Load and validate a companion settings file.
+pub fn load(path: &Path) -> Result<CompanionFile, ConfigError> {
+    let f: CompanionFile = read_toml(path)?;
+    f.validate(path)?;
+    Ok(f)
+}
+
+/// Parse and validate companion TOML text (named `name` in messages).
+pub fn from_str(name: &str, text: &str) -> Result<CompanionFile, ConfigError> {
+    let path = Path::new(name);
+    let f: CompanionFile = super::parse_toml(path, text)?;
+    f.validate(path)?;
+    Ok(f)
+}
+
+/// Load `path`, or the embedded default when `None`.
+pub fn load_or_default(path: Option<&Path>) -> Result<CompanionFile, ConfigError> {
+    match path {
+        Some(p) => load(p),
+        None => from_str("params/companion/default.toml (embedded)", DEFAULT_TOML),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+    use super::*;
+
+    #[test]
+    fn embedded_default_is_valid() {
+        let f = load_or_default(None).unwrap();
+        assert_eq!(f.link.component_id, 191);
+    }
+
+    #[test]
+    fn unknown_key_and_range_are_refused_with_the_key_named() {
+        let bad = DEFAULT_TOML.replace("[link]", "[link]\nbogus = 1");
+        let e = from_str("x.toml", &bad).unwrap_err().to_string();
+        assert!(e.contains("bogus"), "{e}");
+        let bad = DEFAULT_TOML.replace("forgetting = 0.997", "forgetting = 1.5");
+        let e = from_str("x.toml", &bad).unwrap_err().to_string();
+        assert!(e.contains("estimator.forgetting"), "{e}");
+    }
 }

@@ -1,5 +1,7 @@
 //! The runtime side (feature `runtime`): the only code that uses tokio or MAVLink.
 //!
 //! - [`tlog`]: MAVLink telemetry logs in the standard tlog format.
+//! - [`companion`]: the on-board companion that plans and flies the dynamic-soaring cycle.
 
+pub mod companion;
 pub mod tlog;

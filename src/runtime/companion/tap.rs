@@ -1,0 +1,258 @@
+//! A loopback UDP tap between the companion and an autopilot's UDP endpoint, for the demo,
+//! the benchmark and the end-to-end tests: it forwards every datagram both ways, records
+//! what passed with wall-clock times (to measure reaction times at the link), can inject
+//! frames in either direction (a ground station's commands, a NaN wind sample, garbage) and
+//! can cut the link.
+//!
+//! The companion connects with `udpout:127.0.0.1:<tap port>`; the tap sends to the
+//! autopilot's `udpin` address.
+
+use mavlink::dialects::ardupilotmega as apm;
+use mavlink::{MavHeader, MavlinkVersion, Message};
+use std::net::{SocketAddr, UdpSocket};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// One frame that passed the tap.
+#[derive(Debug, Clone)]
+pub struct TapEvent {
+    /// Wall time it passed.
+    pub at: Instant,
+    /// True for companion -> autopilot.
+    pub from_companion: bool,
+    /// Sender's system id.
+    pub sysid: u8,
+    /// Sender's component id.
+    pub compid: u8,
+    /// Decoded message (None if the id is unknown or the payload is malformed).
+    pub msg: Option<apm::MavMessage>,
+}
+
+struct Inner {
+    sock_c: UdpSocket,
+    sock_a: UdpSocket,
+    companion: Mutex<Option<SocketAddr>>,
+    log: Mutex<Vec<TapEvent>>,
+    cut: AtomicBool,
+    stop: AtomicBool,
+    record: AtomicBool,
+}
+
+/// The tap; dropping it stops its threads.
+pub struct Tap {
+    inner: Arc<Inner>,
+    threads: Vec<std::thread::JoinHandle<()>>,
+}
+
+/// Split a datagram into MAVLink frames and decode each (v1 and v2; CRC not checked).
+pub fn decode_frames(buf: &[u8]) -> Vec<(u8, u8, Option<apm::MavMessage>)> {
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < buf.len() {
+        match buf[i] {
+            0xFD if i + 12 <= buf.len() => {
+                let len = buf[i + 1] as usize;
+                let signed = buf[i + 2] & 1 == 1;
+                let total = 12 + len + if signed { 13 } else { 0 };
+                if i + total > buf.len() {
+                    break;
+                }
+                let id = buf[i + 7] as u32 | (buf[i + 8] as u32) << 8 | (buf[i + 9] as u32) << 16;
+                let payload = &buf[i + 10..i + 10 + len];
+                let msg = apm::MavMessage::parse(MavlinkVersion::V2, id, payload).ok();
+                out.push((buf[i + 5], buf[i + 6], msg));
+                i += total;
+            }
+            0xFE if i + 8 <= buf.len() => {
+                let len = buf[i + 1] as usize;
+                let total = 8 + len;
+                if i + total > buf.len() {
+                    break;
+                }
+                let id = buf[i + 5] as u32;
+                let payload = &buf[i + 6..i + 6 + len];
+                let msg = apm::MavMessage::parse(MavlinkVersion::V1, id, payload).ok();
+                out.push((buf[i + 3], buf[i + 4], msg));
+                i += total;
+            }
+            _ => i += 1,
+        }
+    }
+    out
+}
+
+/// Encode one MAVLink 2 frame.
+pub fn encode(sysid: u8, compid: u8, msg: &apm::MavMessage) -> Vec<u8> {
+    let mut raw = mavlink::MAVLinkV2MessageRaw::new();
+    raw.serialize_message(
+        MavHeader {
+            system_id: sysid as _,
+            component_id: compid,
+            sequence: 0,
+        },
+        msg,
+    );
+    raw.raw_bytes().to_vec()
+}
+
+impl Tap {
+    /// Start a tap toward the autopilot's UDP address `autopilot` (its `udpin` endpoint).
+    pub fn start(autopilot: SocketAddr) -> std::io::Result<Tap> {
+        let sock_c = UdpSocket::bind("127.0.0.1:0")?;
+        let sock_a = UdpSocket::bind("127.0.0.1:0")?;
+        sock_a.connect(autopilot)?;
+        sock_c.set_read_timeout(Some(Duration::from_millis(50)))?;
+        sock_a.set_read_timeout(Some(Duration::from_millis(50)))?;
+        let inner = Arc::new(Inner {
+            sock_c,
+            sock_a,
+            companion: Mutex::new(None),
+            log: Mutex::new(Vec::new()),
+            cut: AtomicBool::new(false),
+            stop: AtomicBool::new(false),
+            record: AtomicBool::new(true),
+        });
+        let a = inner.clone();
+        let t1 = std::thread::spawn(move || {
+            let mut buf = [0u8; 65536];
+            while !a.stop.load(Ordering::Relaxed) {
+                if let Ok((n, from)) = a.sock_c.recv_from(&mut buf) {
+                    if let Ok(mut c) = a.companion.lock() {
+                        *c = Some(from);
+                    }
+                    a.note(&buf[..n], true);
+                    if !a.cut.load(Ordering::Relaxed) {
+                        let _ = a.sock_a.send(&buf[..n]);
+                    }
+                }
+            }
+        });
+        let b = inner.clone();
+        let t2 = std::thread::spawn(move || {
+            let mut buf = [0u8; 65536];
+            while !b.stop.load(Ordering::Relaxed) {
+                if let Ok(n) = b.sock_a.recv(&mut buf) {
+                    if b.cut.load(Ordering::Relaxed) {
+                        continue;
+                    }
+                    b.note(&buf[..n], false);
+                    b.to_companion(&buf[..n]);
+                }
+            }
+        });
+        Ok(Tap {
+            inner,
+            threads: vec![t1, t2],
+        })
+    }
+
+    /// The port the companion should `udpout` to.
+    pub fn companion_port(&self) -> u16 {
+        self.inner.sock_c.local_addr().map(|a| a.port()).unwrap_or(0)
+    }
+
+    /// Send raw bytes to the companion (as if from the autopilot link).
+    pub fn inject_to_companion(&self, bytes: &[u8]) {
+        self.inner.to_companion(bytes);
+    }
+
+    /// Send raw bytes to the autopilot (as if from the companion link).
+    pub fn inject_to_autopilot(&self, bytes: &[u8]) {
+        let _ = self.inner.sock_a.send(bytes);
+    }
+
+    /// Cut (true) or restore (false) the link both ways.
+    pub fn set_cut(&self, cut: bool) {
+        self.inner.cut.store(cut, Ordering::Relaxed);
+    }
+
+    /// Record frames (default on); off saves memory on long runs.
+    pub fn set_record(&self, on: bool) {
+        self.inner.record.store(on, Ordering::Relaxed);
+    }
+
+    /// A copy of everything recorded so far.
+    pub fn events(&self) -> Vec<TapEvent> {
+        self.inner.log.lock().map(|l| l.clone()).unwrap_or_default()
+    }
+
+    /// Forget what was recorded.
+    pub fn clear(&self) {
+        if let Ok(mut l) = self.inner.log.lock() {
+            l.clear();
+        }
+    }
+
+    /// Ask the autopilot for a flight mode (COMMAND_LONG DO_SET_MODE, as a ground station
+    /// with sysid 255 would).
+    pub fn set_mode(&self, target_sysid: u8, custom_mode: u32) {
+        let m = apm::MavMessage::COMMAND_LONG(apm::COMMAND_LONG_DATA {
+            param1: 1.0,
+            param2: custom_mode as f32,
+            command: apm::MavCmd::MAV_CMD_DO_SET_MODE,
+            target_system: target_sysid,
+            target_component: 1,
+            ..apm::COMMAND_LONG_DATA::DEFAULT
+        });
+        self.inject_to_autopilot(&encode(255, 190, &m));
+    }
+
+    /// Set a float parameter on a component (PARAM_SET as a ground station).
+    pub fn param_set(&self, target_sysid: u8, target_compid: u8, name: &str, value: f32) {
+        let m = apm::MavMessage::PARAM_SET(apm::PARAM_SET_DATA {
+            param_value: value,
+            target_system: target_sysid,
+            target_component: target_compid,
+            param_id: name.into(),
+            param_type: apm::MavParamType::MAV_PARAM_TYPE_REAL32,
+        });
+        let bytes = encode(255, 190, &m);
+        if target_compid == 191 {
+            self.inject_to_companion(&bytes);
+        } else {
+            self.inject_to_autopilot(&bytes);
+        }
+    }
+}
+
+impl Inner {
+    fn note(&self, buf: &[u8], from_companion: bool) {
+        if !self.record.load(Ordering::Relaxed) {
+            return;
+        }
+        let at = Instant::now();
+        if let Ok(mut l) = self.log.lock() {
+            for (sysid, compid, msg) in decode_frames(buf) {
+                l.push(TapEvent {
+                    at,
+                    from_companion,
+                    sysid,
+                    compid,
+                    msg,
+                });
+            }
+        }
+    }
+
+    fn to_companion(&self, bytes: &[u8]) {
+        let to = self.companion.lock().ok().and_then(|c| *c);
+        if let Some(to) = to {
+            let _ = self.sock_c.send_to(bytes, to);
+        }
+    }
+}
+
+impl Drop for Tap {
+    fn drop(&mut self) {
+        self.inner.stop.store(true, Ordering::Relaxed);
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
+    }
+}
+
+/// The message name of a decoded event (for logs).
+pub fn name(e: &TapEvent) -> &'static str {
+    e.msg.as_ref().map(|m| m.message_name()).unwrap_or("?")
+}
