@@ -8,7 +8,9 @@ use std::time::{Duration, Instant};
 
 /// Arguments of `dynsoar companion`.
 #[derive(clap::Args, Debug)]
-#[command(after_help = "Examples:\n  dynsoar companion --connect serial:/dev/ttyAMA0:921600 --tlog logs/\n  dynsoar companion --connect udpout:127.0.0.1:14555 --engage   # against dynsoar-sitl\n\nDynamic soaring is flown only in GUIDED, with DS_ENABLE = 1 (set it from the ground station:\n`param set DS_ENABLE 1` on component 191) or --engage, a converged plan that beats the no-wind\nplan, and the aircraft inside the envelope. Any mode change, 3 s without an autopilot heartbeat,\nlow height or loss of the plan stops steering at once (STATUSTEXT says why).")]
+#[command(
+    after_help = "Examples:\n  dynsoar companion --connect serial:/dev/ttyAMA0:921600 --tlog logs/\n  dynsoar companion --connect udpout:127.0.0.1:14555 --engage   # against dynsoar-sitl\n\nDynamic soaring is flown only in GUIDED, with DS_ENABLE = 1 (set it from the ground station:\n`param set DS_ENABLE 1` on component 191) or --engage, a converged plan that beats the no-wind\nplan, and the aircraft inside the envelope. Any mode change, 3 s without an autopilot heartbeat,\nlow height or loss of the plan stops steering at once (STATUSTEXT says why)."
+)]
 pub struct Args {
     /// MAVLink connection: serial:/dev/ttyAMA0:921600, udpout:HOST:PORT, udpin:HOST:PORT,
     /// tcpout:HOST:PORT.
@@ -263,13 +265,15 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
             }
         }
     }
-    let summary = rt
-        .block_on(handle)
-        .context("companion task")??;
+    let summary = rt.block_on(handle).context("companion task")??;
     let wall = t0.elapsed().as_secs_f64();
     let cpu = cpu_time_s().unwrap_or(0.0) - cpu0;
     let hwm = proc_status_kb("VmHWM:").unwrap_or(0);
-    println!("companion benchmark: scenario {}, speed-up {}", scenario.display(), args.speedup);
+    println!(
+        "companion benchmark: scenario {}, speed-up {}",
+        scenario.display(),
+        args.speedup
+    );
     println!(
         "  flight time {:.1} s in {:.1} s wall; engaged {:.1} s; {} setpoints; {} cycles",
         summary.flight_s, wall, summary.engaged_s, summary.setpoints, summary.cycles

@@ -90,7 +90,12 @@ pub fn summarise(bytes: &[u8]) -> FlightSummary {
             }
             match msg {
                 Some(M::NAMED_VALUE_FLOAT(n)) => {
-                    let name = n.name.to_str().unwrap_or("").trim_end_matches('\0').to_string();
+                    let name = n
+                        .name
+                        .to_str()
+                        .unwrap_or("")
+                        .trim_end_matches('\0')
+                        .to_string();
                     let v = n.value as f64;
                     match name.as_str() {
                         "DS_STATE" => engaged = v.round() as i64 == 5,
@@ -112,7 +117,12 @@ pub fn summarise(bytes: &[u8]) -> FlightSummary {
                 }
                 Some(M::SET_ATTITUDE_TARGET(_)) => s.setpoints += 1,
                 Some(M::STATUSTEXT(st)) => {
-                    let text = st.text.to_str().unwrap_or("?").trim_end_matches('\0').to_string();
+                    let text = st
+                        .text
+                        .to_str()
+                        .unwrap_or("?")
+                        .trim_end_matches('\0')
+                        .to_string();
                     s.events.push((flight, text));
                 }
                 _ => {}
@@ -138,7 +148,11 @@ pub fn format(s: &FlightSummary) -> String {
     match (s.planned_e_cycle_j, s.measured_e_cycle_j) {
         (Some(p), Some(m)) => o.push_str(&format!(
             "net energy per cycle: measured {m:.0} J, planned {p:.0} J ({:+.1} %)\n",
-            if p.abs() > 1e-9 { 100.0 * (m - p) / p.abs() } else { 0.0 }
+            if p.abs() > 1e-9 {
+                100.0 * (m - p) / p.abs()
+            } else {
+                0.0
+            }
         )),
         (Some(p), None) => o.push_str(&format!("net energy per cycle: planned {p:.0} J\n")),
         _ => {}

@@ -182,7 +182,13 @@ impl CompanionFile {
         c.range("link.state_rate_hz", l.state_rate_hz, 20.0, 100.0, " Hz")?;
         c.range("link.wind_rate_hz", l.wind_rate_hz, 0.5, 50.0, " Hz")?;
         c.range("link.battery_rate_hz", l.battery_rate_hz, 0.2, 20.0, " Hz")?;
-        c.range("link.telemetry_rate_hz", l.telemetry_rate_hz, 0.1, 10.0, " Hz")?;
+        c.range(
+            "link.telemetry_rate_hz",
+            l.telemetry_rate_hz,
+            0.1,
+            10.0,
+            " Hz",
+        )?;
         let w = &self.wind;
         c.range("wind.v_ref_mps", w.v_ref_mps, 0.0, 40.0, " m/s")?;
         c.range("wind.h_ref_m", w.h_ref_m, 1.0, 500.0, " m")?;
@@ -198,8 +204,20 @@ impl CompanionFile {
             "",
         )?;
         c.range("estimator.min_samples", e.min_samples, 3.0, 100000.0, "")?;
-        c.range("estimator.trust_confidence", e.trust_confidence, 0.0, 1.0, "")?;
-        c.range("estimator.solar_forgetting", e.solar_forgetting, 0.5, 1.0, "")?;
+        c.range(
+            "estimator.trust_confidence",
+            e.trust_confidence,
+            0.0,
+            1.0,
+            "",
+        )?;
+        c.range(
+            "estimator.solar_forgetting",
+            e.solar_forgetting,
+            0.5,
+            1.0,
+            "",
+        )?;
         c.range(
             "estimator.solar_min_model_w",
             e.solar_min_model_w,
@@ -218,7 +236,13 @@ impl CompanionFile {
             " m",
         )?;
         c.range("envelope.v_min_mps", v.v_min_mps, 1.0, 100.0, " m/s")?;
-        c.range("envelope.v_max_mps", v.v_max_mps, v.v_min_mps, 100.0, " m/s")?;
+        c.range(
+            "envelope.v_max_mps",
+            v.v_max_mps,
+            v.v_min_mps,
+            100.0,
+            " m/s",
+        )?;
         c.range("envelope.wind_min_mps", v.wind_min_mps, 0.0, 40.0, " m/s")?;
         c.range(
             "envelope.wind_max_mps",
@@ -228,7 +252,13 @@ impl CompanionFile {
             " m/s",
         )?;
         c.range("envelope.join_height_m", v.join_height_m, 0.1, 100.0, " m")?;
-        c.range("envelope.join_speed_mps", v.join_speed_mps, 0.1, 50.0, " m/s")?;
+        c.range(
+            "envelope.join_speed_mps",
+            v.join_speed_mps,
+            0.1,
+            50.0,
+            " m/s",
+        )?;
         c.range("envelope.min_gain_w", v.min_gain_w, -1000.0, 1000.0, " W")?;
         let p = &self.planner;
         c.range("planner.nodes", p.nodes as f64, 10.0, 400.0, "")?;
@@ -244,7 +274,13 @@ impl CompanionFile {
             " m/s",
         )?;
         c.range("planner.replan_exponent", p.replan_exponent, 0.001, 1.0, "")?;
-        c.range("planner.replan_sun_frac", p.replan_sun_frac, 0.001, 10.0, "")?;
+        c.range(
+            "planner.replan_sun_frac",
+            p.replan_sun_frac,
+            0.001,
+            10.0,
+            "",
+        )?;
         c.range("planner.replan_soc", p.replan_soc, 0.001, 1.0, "")?;
         c.range("planner.min_interval_s", p.min_interval_s, 0.0, 600.0, " s")?;
         let t = &self.tracker;
@@ -263,7 +299,13 @@ impl CompanionFile {
             1.0,
             "",
         )?;
-        c.range("tracker.k_energy_per_s", t.k_energy_per_s, 0.0, 10.0, " 1/s")?;
+        c.range(
+            "tracker.k_energy_per_s",
+            t.k_energy_per_s,
+            0.0,
+            10.0,
+            " 1/s",
+        )?;
         c.range(
             "tracker.max_pitch_correction_rad",
             t.max_pitch_correction_rad,

@@ -358,7 +358,10 @@ mod tests {
         assert!(!w.fitted_exponent);
         assert_eq!(w.exponent, 0.25);
         // V_R so that V_R (30/20)^0.25 = 7.
-        assert!((w.v_ref_mps - 7.0 / 1.5f64.powf(0.25)).abs() < 0.05, "{w:?}");
+        assert!(
+            (w.v_ref_mps - 7.0 / 1.5f64.powf(0.25)).abs() < 0.05,
+            "{w:?}"
+        );
     }
 
     #[test]

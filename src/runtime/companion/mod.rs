@@ -378,7 +378,6 @@ impl Companion {
             .push(apm::MavMessage::STATUSTEXT(apm::STATUSTEXT_DATA {
                 severity,
                 text: t.as_str().into(),
-                ..apm::STATUSTEXT_DATA::DEFAULT
             }));
     }
 
@@ -421,7 +420,9 @@ impl Companion {
                             self.sysid = header.system_id as u8;
                         }
                     }
-                    Some(s) if s as u32 != header.system_id || self.v.compid != header.component_id => {
+                    Some(s)
+                        if s as u32 != header.system_id || self.v.compid != header.component_id =>
+                    {
                         return;
                     }
                     _ => {}
@@ -434,36 +435,34 @@ impl Companion {
         let from_vehicle = self.v.sysid.map(|s| s as u32) == Some(header.system_id)
             && header.component_id == self.v.compid;
         match msg {
-            apm::MavMessage::PARAM_REQUEST_LIST(m) => {
-                if self.for_us(m.target_system, m.target_component) {
-                    self.param_queue = (0..self.params.count()).collect();
+            apm::MavMessage::PARAM_REQUEST_LIST(m)
+                if self.for_us(m.target_system, m.target_component) =>
+            {
+                self.param_queue = (0..self.params.count()).collect();
+            }
+            apm::MavMessage::PARAM_REQUEST_READ(m)
+                if self.for_us(m.target_system, m.target_component) =>
+            {
+                let idx = if m.param_index >= 0 {
+                    Some(m.param_index as usize)
+                } else {
+                    m.param_id.to_str().ok().and_then(Params::index_of)
+                };
+                if let Some(i) = idx.filter(|i| *i < self.params.count()) {
+                    self.push_param(i);
                 }
             }
-            apm::MavMessage::PARAM_REQUEST_READ(m) => {
-                if self.for_us(m.target_system, m.target_component) {
-                    let idx = if m.param_index >= 0 {
-                        Some(m.param_index as usize)
-                    } else {
-                        m.param_id.to_str().ok().and_then(Params::index_of)
-                    };
-                    if let Some(i) = idx.filter(|i| *i < self.params.count()) {
-                        self.push_param(i);
+            apm::MavMessage::PARAM_SET(m) if self.for_us(m.target_system, m.target_component) => {
+                let name = m.param_id.to_str().unwrap_or("").to_string();
+                if let Some(i) = Params::index_of(&name) {
+                    match self.params.set(&name, m.param_value as f64) {
+                        Ok(_) => self.on_param_changed(&name, now),
+                        Err(e) => self.status(
+                            apm::MavSeverity::MAV_SEVERITY_ERROR,
+                            &format!("param refused: {e}"),
+                        ),
                     }
-                }
-            }
-            apm::MavMessage::PARAM_SET(m) => {
-                if self.for_us(m.target_system, m.target_component) {
-                    let name = m.param_id.to_str().unwrap_or("").to_string();
-                    if let Some(i) = Params::index_of(&name) {
-                        match self.params.set(&name, m.param_value as f64) {
-                            Ok(_) => self.on_param_changed(&name, now),
-                            Err(e) => self.status(
-                                apm::MavSeverity::MAV_SEVERITY_ERROR,
-                                &format!("param refused: {e}"),
-                            ),
-                        }
-                        self.push_param(i);
-                    }
+                    self.push_param(i);
                 }
             }
             _ if !from_vehicle => {}
@@ -578,7 +577,10 @@ impl Companion {
             self.rates_sent = 0;
             self.status(
                 apm::MavSeverity::MAV_SEVERITY_INFO,
-                &format!("DS companion: autopilot sys {} found", self.v.sysid.unwrap_or(0)),
+                &format!(
+                    "DS companion: autopilot sys {} found",
+                    self.v.sysid.unwrap_or(0)
+                ),
             );
         }
         if self.v.mode != Some(mode) {
@@ -593,7 +595,11 @@ impl Companion {
     fn on_battery(&mut self, b: &apm::BATTERY_STATUS_DATA, now: Instant) {
         let t = self.flight_now(now);
         let mv = b.voltages[0];
-        let volts = if mv != u16::MAX { mv as f64 * 1e-3 } else { f64::NAN };
+        let volts = if mv != u16::MAX {
+            mv as f64 * 1e-3
+        } else {
+            f64::NAN
+        };
         let amps = if b.current_battery != -1 {
             b.current_battery as f64 * 0.01
         } else {
@@ -749,7 +755,6 @@ impl Companion {
                 type_mask: apm::AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
                     | apm::AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
                     | apm::AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE,
-                ..apm::SET_ATTITUDE_TARGET_DATA::DEFAULT
             }));
         self.summary.setpoints += 1;
     }
@@ -768,14 +773,15 @@ impl Companion {
         let link = self.opts.config.link.clone();
         if t >= self.next_hb_s || self.next_hb_s - t > 10.0 {
             self.next_hb_s = t + 1.0;
-            self.outbox.push(apm::MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
-                custom_mode: 0,
-                mavtype: apm::MavType::MAV_TYPE_ONBOARD_CONTROLLER,
-                autopilot: apm::MavAutopilot::MAV_AUTOPILOT_INVALID,
-                base_mode: apm::MavModeFlag::empty(),
-                system_status: apm::MavState::MAV_STATE_ACTIVE,
-                mavlink_version: 3,
-            }));
+            self.outbox
+                .push(apm::MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
+                    custom_mode: 0,
+                    mavtype: apm::MavType::MAV_TYPE_ONBOARD_CONTROLLER,
+                    autopilot: apm::MavAutopilot::MAV_AUTOPILOT_INVALID,
+                    base_mode: apm::MavModeFlag::empty(),
+                    system_status: apm::MavState::MAV_STATE_ACTIVE,
+                    mavlink_version: 3,
+                }));
         }
         // Link health.
         if self.v.link_up && t - self.v.last_hb_flight_s > link.heartbeat_timeout_s {
@@ -823,14 +829,15 @@ impl Companion {
             (2, l.battery_rate_hz),
         ];
         for (id, hz) in list {
-            self.outbox.push(apm::MavMessage::COMMAND_LONG(apm::COMMAND_LONG_DATA {
-                param1: id as f32,
-                param2: (1e6 / hz) as f32,
-                command: apm::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
-                target_system: ts,
-                target_component: tc,
-                ..apm::COMMAND_LONG_DATA::DEFAULT
-            }));
+            self.outbox
+                .push(apm::MavMessage::COMMAND_LONG(apm::COMMAND_LONG_DATA {
+                    param1: id as f32,
+                    param2: (1e6 / hz) as f32,
+                    command: apm::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+                    target_system: ts,
+                    target_component: tc,
+                    ..apm::COMMAND_LONG_DATA::DEFAULT
+                }));
         }
     }
 
@@ -899,8 +906,7 @@ impl Companion {
         let sun = self.sun_now(now)?;
         if let Err(why) = self.wind_ok() {
             // DS gains nothing in (almost) still air: say so, do not plan or fly.
-            if self.plan.is_some() || !self.planner.said_weak || t - self.weak_msg_flight_s > 30.0
-            {
+            if self.plan.is_some() || !self.planner.said_weak || t - self.weak_msg_flight_s > 30.0 {
                 self.plan = None;
                 self.disengage(&why, t);
                 self.state = DsState::NoGain;
@@ -942,8 +948,7 @@ impl Companion {
                     Some(format!("V_R {vr0:.2} -> {:.2}", w.v_ref_mps))
                 } else if (w.exponent - p0).abs() > self.params.get("DS_RP_P") {
                     Some(format!("p {p0:.3} -> {:.3}", w.exponent))
-                } else if (i1 - pl.i1_w).abs() > self.params.get("DS_RP_SUN") * pl.i1_w.max(5.0)
-                {
+                } else if (i1 - pl.i1_w).abs() > self.params.get("DS_RP_SUN") * pl.i1_w.max(5.0) {
                     Some(format!("I1 {:.0} -> {i1:.0} W", pl.i1_w))
                 } else if pl.soc.is_finite()
                     && self.v.soc.is_finite()
@@ -1088,8 +1093,7 @@ impl Companion {
         self.state = DsState::Ready;
         let env = &self.opts.config.envelope;
         let floor = self.params.get("DS_HMIN") + self.params.get("DS_HMARGIN");
-        if m.h_m < floor + 1.0 || m.airspeed_mps < env.v_min_mps || m.airspeed_mps > env.v_max_mps
-        {
+        if m.h_m < floor + 1.0 || m.airspeed_mps < env.v_min_mps || m.airspeed_mps > env.v_max_mps {
             return;
         }
         if self.wind_ok().is_err() {
@@ -1112,7 +1116,10 @@ impl Companion {
         self.cycle_start_consumed_j = None;
         self.status(
             apm::MavSeverity::MAV_SEVERITY_NOTICE,
-            &format!("DS engaged at phase {:.1}/{:.1}s h {:.1}m", ph, plan.tf_s, m.h_m),
+            &format!(
+                "DS engaged at phase {:.1}/{:.1}s h {:.1}m",
+                ph, plan.tf_s, m.h_m
+            ),
         );
         self.step_control(now);
     }
@@ -1125,7 +1132,8 @@ impl Companion {
         if t < self.next_reposition_s {
             return;
         }
-        let (Some(plan), Some(lat), Some(lon)) = (self.plan.as_ref(), self.v.lat_deg, self.v.lon_deg)
+        let (Some(plan), Some(lat), Some(lon)) =
+            (self.plan.as_ref(), self.v.lat_deg, self.v.lon_deg)
         else {
             return;
         };
@@ -1139,21 +1147,22 @@ impl Companion {
         let ccw = if plan.turn_sign >= 0.0 { 0.0 } else { 1.0 };
         self.next_reposition_s = t + 10.0;
         let (ts, tc) = (self.v.sysid.unwrap_or(1), self.v.compid);
-        self.outbox.push(apm::MavMessage::COMMAND_INT(apm::COMMAND_INT_DATA {
-            param1: -1.0,
-            param2: 0.0,
-            param3: radius as f32,
-            param4: ccw,
-            x: (lat * 1e7) as i32,
-            y: (lon * 1e7) as i32,
-            z: h_join as f32,
-            command: apm::MavCmd::MAV_CMD_DO_REPOSITION,
-            target_system: ts,
-            target_component: tc,
-            frame: apm::MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT,
-            current: 0,
-            autocontinue: 0,
-        }));
+        self.outbox
+            .push(apm::MavMessage::COMMAND_INT(apm::COMMAND_INT_DATA {
+                param1: -1.0,
+                param2: 0.0,
+                param3: radius as f32,
+                param4: ccw,
+                x: (lat * 1e7) as i32,
+                y: (lon * 1e7) as i32,
+                z: h_join as f32,
+                command: apm::MavCmd::MAV_CMD_DO_REPOSITION,
+                target_system: ts,
+                target_component: tc,
+                frame: apm::MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                current: 0,
+                autocontinue: 0,
+            }));
         tracing::info!("approach: guided loiter at {h_join:.1} m, radius {radius:.0} m");
     }
 
@@ -1195,7 +1204,9 @@ pub fn format_summary(s: &Summary) -> String {
         s.flight_s, s.engaged_s, s.cycles, s.plans, s.failed_solves, s.setpoints, s.received, s.rejected_values
     );
     if let Some((vr, p, c)) = s.wind {
-        out.push_str(&format!("\nwind estimate V_R {vr:.2} m/s, p {p:.3}, confidence {c:.2}"));
+        out.push_str(&format!(
+            "\nwind estimate V_R {vr:.2} m/s, p {p:.3}, confidence {c:.2}"
+        ));
     }
     if let Some(e) = s.plan_e_cycle_j {
         out.push_str(&format!("\nplanned E_sp per cycle {e:.0} J"));
@@ -1226,7 +1237,12 @@ pub async fn run(
         .await
         .with_context(|| format!("cannot open MAVLink connection `{}`", opts.connect))?;
     if let Some((key, allow_unsigned)) = opts.signing {
-        conn.setup_signing(Some(mavlink::SigningConfig::new(key, 0, true, allow_unsigned)));
+        conn.setup_signing(Some(mavlink::SigningConfig::new(
+            key,
+            0,
+            true,
+            allow_unsigned,
+        )));
     }
     let conn = Arc::new(conn);
     let mut tlog = match &opts.tlog_dir {
@@ -1262,7 +1278,15 @@ pub async fn run(
                     else {
                         continue;
                     };
-                    if tx.send(Incoming { header, msg, raw: bytes }).await.is_err() {
+                    if tx
+                        .send(Incoming {
+                            header,
+                            msg,
+                            raw: bytes,
+                        })
+                        .await
+                        .is_err()
+                    {
                         break;
                     }
                 }

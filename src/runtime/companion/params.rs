@@ -242,7 +242,8 @@ impl Params {
     /// Write all values to the parameter file (atomic rename).
     pub fn save(&self) -> std::io::Result<()> {
         let Some(f) = &self.file else { return Ok(()) };
-        let mut text = String::from("# dynsoar companion parameters (written on every PARAM_SET)\n");
+        let mut text =
+            String::from("# dynsoar companion parameters (written on every PARAM_SET)\n");
         for (d, v) in DEFS.iter().zip(&self.values) {
             text.push_str(&format!("{} = {:?}\n", d.name, v));
         }

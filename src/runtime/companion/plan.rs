@@ -71,7 +71,10 @@ impl Plan {
             && self.t_s.len() == m + 1
             && self.tf_s.is_finite()
             && self.tf_s > 0.0
-            && self.states.iter().all(|s| s.to_array().iter().all(|v| v.is_finite()))
+            && self
+                .states
+                .iter()
+                .all(|s| s.to_array().iter().all(|v| v.is_finite()))
             && self
                 .controls
                 .iter()

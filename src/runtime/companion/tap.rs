@@ -149,7 +149,11 @@ impl Tap {
 
     /// The port the companion should `udpout` to.
     pub fn companion_port(&self) -> u16 {
-        self.inner.sock_c.local_addr().map(|a| a.port()).unwrap_or(0)
+        self.inner
+            .sock_c
+            .local_addr()
+            .map(|a| a.port())
+            .unwrap_or(0)
     }
 
     /// Send raw bytes to the companion (as if from the autopilot link).
