@@ -115,9 +115,11 @@ pub fn parse_fault_spec(s: &str) -> Result<LinkFaultFile, String> {
                 f.latency_ms = num;
             }
             "seed" => f.seed = num as u64,
-            other => return Err(format!(
+            other => {
+                return Err(format!(
                 "fault `{s}`: unknown key `{other}` (loss, latency_ms, duplicate, corrupt, seed)"
-            )),
+            ))
+            }
         }
     }
     Ok(f)
