@@ -8,7 +8,12 @@ use common::*;
 use dynsoar::runtime::mav::Msg;
 use std::time::Duration;
 
-fn run(dir: &std::path::Path, scen: &std::path::Path, secs: &str, extra: &[&str]) -> serde_json::Value {
+fn run(
+    dir: &std::path::Path,
+    scen: &std::path::Path,
+    secs: &str,
+    extra: &[&str],
+) -> serde_json::Value {
     let port = free_udp_port();
     let mut args: Vec<String> = vec![
         "--scenario".into(),
@@ -45,7 +50,10 @@ fn ground_contact_ends_the_flight_and_freezes_the_state() {
     assert!(t_gc > 1.0 && t_gc < 50.0, "contact at {t_gc} s");
     assert_eq!(sum["final"]["h_m"].as_f64().unwrap(), 0.0);
     let texts: Vec<String> = serde_json::from_value(sum["statustexts"].clone()).unwrap();
-    assert!(texts.iter().any(|t| t.starts_with("Ground contact")), "{texts:?}");
+    assert!(
+        texts.iter().any(|t| t.starts_with("Ground contact")),
+        "{texts:?}"
+    );
     // After the contact every position report is the same, at height 0, and the
     // STATUSTEXT is in the tlog.
     let start = dynsoar::config::scenario::load(&repo_dir().join("params/sitl/no_wind.toml"))
@@ -61,7 +69,10 @@ fn ground_contact_ends_the_flight_and_freezes_the_state() {
         })
         .collect();
     assert!(after.len() > 20);
-    assert!(after.iter().all(|p| *p == after[0]), "state moved after contact");
+    assert!(
+        after.iter().all(|p| *p == after[0]),
+        "state moved after contact"
+    );
     assert_eq!(after[0].2, 0);
     assert!(msgs.iter().any(|(_, m)| matches!(m, Msg::STATUSTEXT(s) if dynsoar::runtime::mav::chars_to_string(&s.text).starts_with("Ground contact"))));
     assert!(msgs.iter().any(|(_, m)| matches!(m, Msg::HEARTBEAT(h) if h.system_status == mavlink::dialects::ardupilotmega::MavState::MAV_STATE_CRITICAL)));
@@ -73,12 +84,18 @@ fn runs_are_deterministic_for_a_scenario_and_seed() {
     let scen = derived_scenario(
         &dir,
         "paper_dusk",
-        &[("[solar]", "[wind.gusts]\nsigma_mps = 1.5\ntau_s = 3.0\nseed = 4\n\n[solar]")],
+        &[(
+            "[solar]",
+            "[wind.gusts]\nsigma_mps = 1.5\ntau_s = 3.0\nseed = 4\n\n[solar]",
+        )],
     );
     let a = run(&dir, &scen, "120", &[]);
     let b = run(&dir, &scen, "120", &[]);
     let c = run(&dir, &scen, "120", &["--seed", "2"]);
-    assert_eq!(a["final"], b["final"], "same scenario and seed, same flight");
+    assert_eq!(
+        a["final"], b["final"],
+        "same scenario and seed, same flight"
+    );
     assert_eq!(a["energy"], b["energy"]);
     assert_ne!(a["final"], c["final"], "another seed, other gusts");
     let gust_j = a["energy"]["integrals"]["gust_j"].as_f64().unwrap();
