@@ -31,6 +31,7 @@
 //! optimum is made.
 
 pub mod guess;
+pub mod robust;
 pub mod sqp;
 pub mod transcription;
 
@@ -195,7 +196,7 @@ pub struct SqpSettings {
     /// Iteration limit per start.
     pub max_iter: usize,
     /// Tolerance on the scaled KKT stationarity and complementarity residuals (inf-norm,
-    /// divided by `max(1, |multipliers|_inf / 100)` as IPOPT does); default `1e-3` (the
+    /// divided by `max(1, |multipliers|_inf / 100)` as IPOPT does); default `2e-3` (the
     /// convexified Hessian gives linear convergence in the tail, see [`sqp`]).
     pub tol_kkt: f64,
     /// Tolerance on the scaled constraint violation (inf-norm; rows are divided by the
@@ -212,8 +213,8 @@ pub struct SqpSettings {
 impl Default for SqpSettings {
     fn default() -> Self {
         SqpSettings {
-            max_iter: 150,
-            tol_kkt: 1e-3,
+            max_iter: 200,
+            tol_kkt: 2e-3,
             tol_feas: 1e-6,
             deadline: None,
             multistart: true,

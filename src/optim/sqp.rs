@@ -502,6 +502,8 @@ pub fn solve(
     let use_merit = std::env::var_os("DYNSOAR_MERIT").is_some();
     let mut filter: Vec<(f64, f64)> = Vec::new();
     let mut prev_d = vec![0.0; n];
+    let mut cached: Option<DefaultSolver<f64>> = None;
+    let fresh_qp = std::env::var_os("DYNSOAR_FRESH_QP").is_some();
     let theta0 = l1_violation(&pt.c, &pt.g);
     let mut status = SolveStatus::MaxIterations;
     let mut kkt = f64::INFINITY;
@@ -530,8 +532,38 @@ pub fn solve(
             let r = if elastic {
                 let nu_e = (10.0 * nu).max(100.0);
                 solve_elastic(&p_mat, &q, &a_mat, &b, ne, ni, nu_e, set.deadline)
+            } else if let Some(sv) = cached.as_mut() {
+                // Same sparsity every iteration: overwrite the data and re-solve.
+                let up = sv
+                    .update_P(&p_mat.nzval)
+                    .and_then(|_| sv.update_q(&q))
+                    .and_then(|_| sv.update_A(&a_mat.nzval))
+                    .and_then(|_| sv.update_b(&b));
+                match up {
+                    Ok(()) => {
+                        sv.solve();
+                        Ok((
+                            sv.solution.status,
+                            sv.solution.x.clone(),
+                            sv.solution.z.clone(),
+                        ))
+                    }
+                    Err(e) => Err(OptimError::Backend(format!("{e:?}"))),
+                }
             } else {
-                solve_qp(&p_mat, &q, &a_mat, &b, &cones, set.deadline)
+                let mut sv =
+                    DefaultSolver::new(&p_mat, &q, &a_mat, &b, &cones, qp_settings(set.deadline))
+                        .map_err(|e| OptimError::Backend(format!("{e:?}")))?;
+                sv.solve();
+                let out = (
+                    sv.solution.status,
+                    sv.solution.x.clone(),
+                    sv.solution.z.clone(),
+                );
+                if sv.is_data_update_allowed() && !fresh_qp {
+                    cached = Some(sv);
+                }
+                Ok(out)
             };
             qp_ms += tq.elapsed().as_secs_f64() * 1e3;
             let (st, x, zz) = r?;
@@ -731,9 +763,24 @@ pub fn solve(
                 status = SolveStatus::LineSearchFailed;
                 break;
             }
+            if !filter.is_empty() {
+                // The filter may block progress that the current step makes: reset it.
+                filter.clear();
+                continue;
+            }
             if delta < 1e3 {
                 delta = (delta * 100.0).max(1e-2);
                 continue;
+            }
+            if feas <= set.tol_feas && kkt <= 10.0 * set.tol_kkt {
+                // No descent left at a feasible point that is close to KKT: report the
+                // residuals honestly as a line-search failure, but keep the multipliers.
+                mult = Multipliers {
+                    eq: y_new,
+                    ineq: lam_new,
+                    lower,
+                    upper,
+                };
             }
             status = SolveStatus::LineSearchFailed;
             break;

@@ -284,6 +284,24 @@ impl<'a> Transcription<'a> {
         }
     }
 
+    /// The variable vector of a solution with this transcription's node count.
+    pub fn pack(&self, sol: &super::CycleSolution) -> Option<Vec<f64>> {
+        if sol.controls.len() != self.m || sol.states.len() != self.m + 1 {
+            return None;
+        }
+        let mut z = vec![0.0; self.n()];
+        for (k, x) in sol.states.iter().enumerate() {
+            let i = self.ix(k);
+            z[i..i + 6].copy_from_slice(&x.to_array());
+        }
+        for (k, u) in sol.controls.iter().enumerate() {
+            let i = self.iu(k);
+            z[i..i + 3].copy_from_slice(&u.to_array());
+        }
+        z[self.itf()] = sol.tf_s;
+        Some(z)
+    }
+
     /// Scaled objective `f(z)`.
     pub fn objective(&self, z: &[f64]) -> f64 {
         (0..self.m)
