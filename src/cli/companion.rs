@@ -91,6 +91,7 @@ pub fn options(args: &Args) -> anyhow::Result<Options> {
         engage: args.engage,
         signing,
         max_wall_s: args.duration,
+        max_flight_s: None,
         status_every_s: (args.status_every > 0.0).then_some(args.status_every),
     })
 }
@@ -108,7 +109,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn init_tracing() {
+/// Log to stderr, filtered by RUST_LOG (default: warnings).
+pub fn init_tracing() {
     let _ = tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
@@ -230,6 +232,7 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
         engage: true,
         signing: None,
         max_wall_s: Some(args.duration),
+        max_flight_s: None,
         status_every_s: None,
     };
     let rt = tokio::runtime::Builder::new_multi_thread()

@@ -103,6 +103,8 @@ pub struct Options {
     pub signing: Option<([u8; 32], bool)>,
     /// Stop after this much wall time (None: until Ctrl-C).
     pub max_wall_s: Option<f64>,
+    /// Stop after this much flight time (the autopilot's clock), s.
+    pub max_flight_s: Option<f64>,
     /// Print a status line every this many seconds of wall time (None: quiet).
     pub status_every_s: Option<f64>,
 }
@@ -216,6 +218,7 @@ struct VehicleState {
     mode: Option<u32>,
     armed: bool,
     last_hb_flight_s: f64,
+    last_hb_wall: Option<Instant>,
     link_up: bool,
     // Position / attitude.
     lat_deg: Option<f64>,
@@ -566,6 +569,7 @@ impl Companion {
     fn on_heartbeat(&mut self, hb: &apm::HEARTBEAT_DATA, now: Instant) {
         let t = self.flight_now(now);
         self.v.last_hb_flight_s = t;
+        self.v.last_hb_wall = Some(now);
         let mode = hb.custom_mode;
         let armed = hb
             .base_mode
@@ -784,7 +788,14 @@ impl Companion {
                 }));
         }
         // Link health.
-        if self.v.link_up && t - self.v.last_hb_flight_s > link.heartbeat_timeout_s {
+        // Flight time since the last autopilot heartbeat, from the wall clock and the
+        // measured clock ratio (robust to the first time_boot_ms arriving after it).
+        let since_hb = self
+            .v
+            .last_hb_wall
+            .map(|w| now.duration_since(w).as_secs_f64() * self.clock.rate())
+            .unwrap_or(0.0);
+        if self.v.link_up && since_hb > link.heartbeat_timeout_s {
             self.v.link_up = false;
             self.disengage("autopilot heartbeat lost", t);
             self.state = DsState::NoLink;
@@ -1345,7 +1356,11 @@ pub async fn run(
                         );
                     }
                 }
-                if stop_at.map(|s| now >= s).unwrap_or(false) {
+                let flight_done = opts
+                    .max_flight_s
+                    .map(|m| core.v.link_up && core.flight_now(now) >= m)
+                    .unwrap_or(false);
+                if flight_done || stop_at.map(|s| now >= s).unwrap_or(false) {
                     break;
                 }
             }

@@ -1,0 +1,234 @@
+//! Harness for the companion's end-to-end tests: the real `dynsoar-sitl` and the real
+//! `dynsoar companion` process on loopback UDP, with a tap on the companion link.
+#![allow(dead_code, clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use dynsoar::runtime::companion::tap::{decode_frames, Tap};
+use dynsoar::runtime::tlog::read_records;
+use mavlink::dialects::ardupilotmega::MavMessage as M;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::{Mutex, MutexGuard};
+use std::time::{Duration, Instant};
+
+/// One session at a time: the machine has 2 cores and timing matters.
+pub fn serial() -> MutexGuard<'static, ()> {
+    static M: Mutex<()> = Mutex::new(());
+    M.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// A child killed on drop.
+pub struct Proc(pub Option<Child>);
+impl Drop for Proc {
+    fn drop(&mut self) {
+        if let Some(c) = self.0.as_mut() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+impl Proc {
+    pub fn kill(&mut self) {
+        if let Some(mut c) = self.0.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+    /// Ask for a clean stop (SIGINT, as Ctrl-C: the companion flushes its tlog and exits).
+    pub fn interrupt(&mut self) {
+        if let Some(c) = self.0.as_ref() {
+            let _ = Command::new("kill")
+                .args(["-INT", &c.id().to_string()])
+                .status();
+        }
+    }
+    /// Wait for a normal exit (up to `secs`), returning stdout.
+    pub fn wait_output(&mut self, secs: f64) -> String {
+        let Some(mut c) = self.0.take() else {
+            return String::new();
+        };
+        let t0 = Instant::now();
+        loop {
+            if let Ok(Some(_)) = c.try_wait() {
+                break;
+            }
+            if t0.elapsed().as_secs_f64() > secs {
+                let _ = c.kill();
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        let out = c.wait_with_output().unwrap();
+        String::from_utf8_lossy(&out.stdout).to_string()
+    }
+}
+
+pub fn dynsoar_exe() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_dynsoar"))
+}
+
+/// `dynsoar-sitl` beside `dynsoar`, built with the same profile if missing.
+pub fn sitl_exe() -> PathBuf {
+    let p = dynsoar_exe().parent().unwrap().join("dynsoar-sitl");
+    if !p.exists() {
+        let release = p.to_string_lossy().contains("/release/");
+        let mut c = Command::new(env!("CARGO"));
+        c.args(["build", "-p", "dynsoar-sitl"]);
+        if release {
+            c.arg("--release");
+        }
+        let st = c.status().expect("cargo build -p dynsoar-sitl");
+        assert!(st.success(), "cannot build dynsoar-sitl");
+    }
+    assert!(
+        p.exists(),
+        "{} missing: run `cargo build -p dynsoar-sitl`",
+        p.display()
+    );
+    p
+}
+
+pub fn free_port() -> u16 {
+    std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+pub fn scenario(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("params/sitl/{name}.toml"))
+}
+
+/// A running SITL + companion.
+pub struct Session {
+    pub dir: PathBuf,
+    pub sitl: Proc,
+    pub companion: Proc,
+    pub tap: Tap,
+    pub gcs_port: u16,
+    pub speedup: f64,
+}
+
+pub struct SessionOpts<'a> {
+    pub scenario: &'a str,
+    pub speedup: f64,
+    pub wall_s: f64,
+    pub companion_args: Vec<String>,
+    pub tag: &'a str,
+}
+
+impl Session {
+    pub fn start(o: SessionOpts) -> Session {
+        let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!(
+            "companion-{}-{}",
+            o.tag,
+            std::process::id()
+        ));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let port = free_port();
+        let gcs_port = free_port();
+        let sitl = Command::new(sitl_exe())
+            .arg("--scenario")
+            .arg(scenario(o.scenario))
+            .args(["--speedup", &format!("{}", o.speedup)])
+            .args(["--endpoint", &format!("udpin:127.0.0.1:{port}")])
+            .args(["--endpoint", &format!("udpout:127.0.0.1:{gcs_port}")])
+            .arg("--tlog")
+            .arg(dir.join("sitl.tlog"))
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("start dynsoar-sitl");
+        let sitl = Proc(Some(sitl));
+        let tap = Tap::start(format!("127.0.0.1:{port}").parse().unwrap()).unwrap();
+        let companion = Command::new(dynsoar_exe())
+            .arg("companion")
+            .args([
+                "--connect",
+                &format!("udpout:127.0.0.1:{}", tap.companion_port()),
+            ])
+            .arg("--tlog")
+            .arg(&dir)
+            .arg("--params-file")
+            .arg(dir.join("params.toml"))
+            .args(["--status-every", "0"])
+            .args(["--duration", &format!("{}", o.wall_s)])
+            .args(&o.companion_args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("start dynsoar companion");
+        Session {
+            dir,
+            sitl,
+            companion: Proc(Some(companion)),
+            tap,
+            gcs_port,
+            speedup: o.speedup,
+        }
+    }
+
+    /// The companion's tlog (after it exited).
+    pub fn companion_tlog(&self) -> PathBuf {
+        std::fs::read_dir(&self.dir)
+            .unwrap()
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .find(|p| {
+                p.file_name()
+                    .map(|n| n.to_string_lossy().starts_with("companion-"))
+                    .unwrap_or(false)
+            })
+            .expect("companion tlog")
+    }
+}
+
+/// Decoded records of a tlog: (timestamp us, sysid, compid, message).
+pub fn tlog_messages(path: &Path) -> Vec<(u64, u8, u8, M)> {
+    let bytes = std::fs::read(path).unwrap();
+    let mut out = Vec::new();
+    for (t, f) in read_records(&bytes) {
+        for (s, c, m) in decode_frames(&f) {
+            if let Some(m) = m {
+                out.push((t, s, c, m));
+            }
+        }
+    }
+    out
+}
+
+pub fn nvf(msgs: &[(u64, u8, u8, M)], name: &str) -> Vec<(u64, f64)> {
+    msgs.iter()
+        .filter_map(|(t, _, _, m)| match m {
+            M::NAMED_VALUE_FLOAT(n) if n.name.to_str().unwrap_or("") == name => {
+                Some((*t, n.value as f64))
+            }
+            _ => None,
+        })
+        .collect()
+}
+
+pub fn statustexts(msgs: &[(u64, u8, u8, M)]) -> Vec<(u64, String)> {
+    msgs.iter()
+        .filter_map(|(t, _, c, m)| match m {
+            M::STATUSTEXT(s) if *c == 191 => Some((*t, s.text.to_str().unwrap_or("").to_string())),
+            _ => None,
+        })
+        .collect()
+}
+
+/// Wait until `f` holds on the tap's events (checked every 100 ms) or `secs` pass.
+pub fn wait_for(
+    tap: &Tap,
+    secs: f64,
+    mut f: impl FnMut(&[dynsoar::runtime::companion::tap::TapEvent]) -> bool,
+) -> bool {
+    let t0 = Instant::now();
+    while t0.elapsed().as_secs_f64() < secs {
+        if f(&tap.events()) {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    false
+}
