@@ -147,10 +147,8 @@ impl Autopilot {
             east_m: e,
             radius_m: self.cfg.loiter_radius_m,
             clockwise: true,
-            height_m: plant
-                .state
-                .h_m
-                .max(self.cfg.loiter_height_m.min(plant.state.h_m)),
+            // ArduPlane loiters at the height where the mode was entered.
+            height_m: plant.state.h_m,
         }
     }
 

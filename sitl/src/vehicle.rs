@@ -24,7 +24,8 @@ use mavlink::dialects::ardupilotmega::{
     MavFrame, MavModeFlag, MavProtocolCapability, MavResult, MavSeverity, MavState,
     MavSysStatusSensor, MavType, ATTITUDE_DATA, AUTOPILOT_VERSION_DATA, BATTERY_STATUS_DATA,
     GLOBAL_POSITION_INT_DATA, GPS_RAW_INT_DATA, HEARTBEAT_DATA, HOME_POSITION_DATA,
-    MISSION_COUNT_DATA, SYSTEM_TIME_DATA, SYS_STATUS_DATA, VFR_HUD_DATA, WIND_DATA,
+    MISSION_COUNT_DATA, REQUEST_DATA_STREAM_DATA, SYSTEM_TIME_DATA, SYS_STATUS_DATA, VFR_HUD_DATA,
+    WIND_DATA,
 };
 use mavlink::Message;
 use std::collections::BTreeMap;
@@ -573,7 +574,7 @@ impl Sitl {
                     self.endpoints[k].send(t, &bytes);
                 }
                 if local {
-                    self.handle_message(from, *msg);
+                    self.handle_message(from, *msg, &bytes);
                 }
             }
             FrameResult::BadCrc { .. } => self.counters.bad_crc += 1,
@@ -630,7 +631,7 @@ impl Sitl {
         }
     }
 
-    fn handle_message(&mut self, from: usize, msg: Msg) {
+    fn handle_message(&mut self, from: usize, msg: Msg, raw: &[u8]) {
         match msg {
             Msg::SET_ATTITUDE_TARGET(d) => {
                 let mask = d.type_mask;
@@ -731,15 +732,21 @@ impl Sitl {
                 }
             }
             Msg::MISSION_REQUEST_LIST(_) => {
-                self.send_to(
-                    &[from],
-                    &Msg::MISSION_COUNT(MISSION_COUNT_DATA {
-                        count: 0,
-                        target_system: 255,
-                        target_component: 0,
-                    }),
-                );
+                // No missions, fences or rally points: an empty list of the requested type.
+                // `mission_type` is an extension field (payload byte 2) that this build of the
+                // crate does not decode, so it is read from the raw frame and echoed back.
+                let mission_type = mav_payload(raw).get(2).copied().unwrap_or(0);
+                let (sys, comp) = mav_sender(raw);
+                let count = MISSION_COUNT_DATA {
+                    count: 0,
+                    target_system: sys,
+                    target_component: comp,
+                };
+                self.send_frame_to(&[from], |h| {
+                    encode_v2_extended(h, &count, &[mission_type, 0, 0, 0, 0])
+                });
             }
+            Msg::REQUEST_DATA_STREAM(d) => self.request_data_stream(from, &d),
             _ => {}
         }
     }
@@ -891,6 +898,44 @@ impl Sitl {
         MavResult::MAV_RESULT_ACCEPTED
     }
 
+    /// Legacy `REQUEST_DATA_STREAM` (MAVProxy sends it on connect): ArduPilot's stream groups,
+    /// EXTENDED_STATUS = SYS_STATUS + GPS_RAW_INT, POSITION = GLOBAL_POSITION_INT,
+    /// EXTRA1 = ATTITUDE, EXTRA2 = VFR_HUD, EXTRA3 = SYSTEM_TIME + WIND + BATTERY_STATUS,
+    /// ALL = all of them; rate in Hz, `start_stop = 0` stops the group.
+    fn request_data_stream(&mut self, from: usize, d: &REQUEST_DATA_STREAM_DATA) {
+        use mavlink::dialects::ardupilotmega::MavDataStream as S;
+        let group: &[u32] = match d.req_stream_id {
+            S::MAV_DATA_STREAM_EXTENDED_STATUS => &[ids::SYS_STATUS, ids::GPS_RAW_INT],
+            S::MAV_DATA_STREAM_POSITION => &[ids::GLOBAL_POSITION_INT],
+            S::MAV_DATA_STREAM_EXTRA1 => &[ids::ATTITUDE],
+            S::MAV_DATA_STREAM_EXTRA2 => &[ids::VFR_HUD],
+            S::MAV_DATA_STREAM_EXTRA3 => &[ids::SYSTEM_TIME, ids::WIND, ids::BATTERY_STATUS],
+            S::MAV_DATA_STREAM_ALL => &[
+                ids::SYS_STATUS,
+                ids::GPS_RAW_INT,
+                ids::GLOBAL_POSITION_INT,
+                ids::ATTITUDE,
+                ids::VFR_HUD,
+                ids::SYSTEM_TIME,
+                ids::WIND,
+                ids::BATTERY_STATUS,
+            ],
+            _ => &[],
+        };
+        let t = self.plant.t_s;
+        let Some(streams) = self.streams.get_mut(from) else {
+            return;
+        };
+        for id in group {
+            if d.start_stop == 0 || d.req_message_rate == 0 {
+                streams.table.remove(id);
+            } else {
+                let iv = (1.0 / f64::from(d.req_message_rate)).clamp(0.001, 60.0);
+                streams.table.insert(*id, (iv, t));
+            }
+        }
+    }
+
     fn param_get(&self, name: &str) -> f64 {
         let w = &self.plant.model.wind;
         match name {
@@ -980,5 +1025,29 @@ impl Sitl {
             wrap_pi(w.from_rad).to_degrees()
         );
         self.say(MavSeverity::MAV_SEVERITY_INFO, &text);
+    }
+}
+
+/// The payload of a raw MAVLink 1/2 frame (empty if malformed).
+fn mav_payload(raw: &[u8]) -> &[u8] {
+    let (hdr, len) = match raw.first() {
+        Some(&mav::STX_V2) => (10usize, raw.get(1).copied().unwrap_or(0) as usize),
+        Some(&mav::STX_V1) => (6usize, raw.get(1).copied().unwrap_or(0) as usize),
+        _ => return &[],
+    };
+    raw.get(hdr..hdr + len).unwrap_or(&[])
+}
+
+/// `(sysid, compid)` of a raw frame's sender.
+fn mav_sender(raw: &[u8]) -> (u8, u8) {
+    match raw.first() {
+        Some(&mav::STX_V2) => (
+            raw.get(5).copied().unwrap_or(0),
+            raw.get(6).copied().unwrap_or(0),
+        ),
+        _ => (
+            raw.get(3).copied().unwrap_or(0),
+            raw.get(4).copied().unwrap_or(0),
+        ),
     }
 }

@@ -158,6 +158,42 @@ fn commands_streams_and_parameters() {
         )) > 5
     );
 
+    // Legacy REQUEST_DATA_STREAM (MAVProxy): EXTRA1 (ATTITUDE) at 1 Hz.
+    c.send(&Msg::REQUEST_DATA_STREAM(REQUEST_DATA_STREAM_DATA {
+        req_message_rate: 1,
+        target_system: 1,
+        target_component: 1,
+        req_stream_id: MavDataStream::MAV_DATA_STREAM_EXTRA1,
+        start_stop: 1,
+    }));
+    let (mut atts, mut hbs) = (0, 0);
+    let end = Instant::now() + Duration::from_millis(1000);
+    while Instant::now() < end {
+        match c.recv_until(end, |m| matches!(m, Msg::ATTITUDE(_) | Msg::HEARTBEAT(_))) {
+            Some(Msg::ATTITUDE(_)) => atts += 1,
+            Some(Msg::HEARTBEAT(_)) => hbs += 1,
+            _ => {}
+        }
+    }
+    assert!(
+        (atts as i32 - hbs as i32).abs() <= 2,
+        "ATTITUDE at 1 Hz: {atts} vs {hbs} heartbeats"
+    );
+    // An empty mission, answered with the requested mission type.
+    c.send(&Msg::MISSION_REQUEST_LIST(MISSION_REQUEST_LIST_DATA {
+        target_system: 1,
+        target_component: 1,
+    }));
+    match c.recv_until(Instant::now() + Duration::from_secs(2), |m| {
+        matches!(m, Msg::MISSION_COUNT(_))
+    }) {
+        Some(Msg::MISSION_COUNT(m)) => {
+            assert_eq!(m.count, 0);
+            assert_eq!((m.target_system, m.target_component), (1, 191));
+        }
+        _ => panic!("no MISSION_COUNT"),
+    }
+
     // REQUEST_MESSAGE: ACK then the message.
     c.send(&long(
         MavCmd::MAV_CMD_REQUEST_MESSAGE,
