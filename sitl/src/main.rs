@@ -91,6 +91,10 @@ struct RunArgs {
     quiet: bool,
 }
 
+/// Largest wall-clock lag behind the `--speedup` schedule that is caught up by running
+/// steps back to back; beyond it the schedule slips (reported as `wall_slip_s`).
+const MAX_LAG: Duration = Duration::from_millis(5);
+
 /// Options of the benchmark.
 #[derive(Args, Debug, Clone)]
 struct BenchArgs {
@@ -321,6 +325,7 @@ fn run(a: &RunArgs) -> Result<()> {
     let steps_total = a.duration.map(|d| (d / dt).round() as u64);
     let mut steps: u64 = 0;
     let mut last_report = Instant::now();
+    let mut slipped = Duration::ZERO;
     loop {
         if stop.load(Ordering::SeqCst) {
             break;
@@ -336,10 +341,14 @@ fn run(a: &RunArgs) -> Result<()> {
         steps += 1;
         sitl.after_step();
         if a.speedup > 0.0 {
-            let due = Duration::from_secs_f64(sitl.plant.t_s / a.speedup);
+            let due = Duration::from_secs_f64(sitl.plant.t_s / a.speedup) + slipped;
             let el = wall0.elapsed();
             if due > el {
                 std::thread::sleep((due - el).min(Duration::from_millis(20)));
+            } else if el - due > MAX_LAG {
+                // Fell behind (the machine was busy): slip the schedule instead of running
+                // the backlog flat out, which would starve a companion of reaction time.
+                slipped += el - due - MAX_LAG;
             }
         }
         if !a.quiet && last_report.elapsed() > Duration::from_secs(10) {
@@ -361,7 +370,8 @@ fn run(a: &RunArgs) -> Result<()> {
     if let Some(w) = sitl.tlog.as_mut() {
         w.flush().context("flushing tlog")?;
     }
-    let s = summary(&sitl, &sc, wall0.elapsed().as_secs_f64());
+    let mut s = summary(&sitl, &sc, wall0.elapsed().as_secs_f64());
+    s["wall_slip_s"] = serde_json::json!(slipped.as_secs_f64());
     let text = serde_json::to_string_pretty(&s)?;
     if let Some(p) = &a.summary_json {
         std::fs::write(p, &text).with_context(|| format!("writing {}", p.display()))?;

@@ -60,9 +60,9 @@ fn attitude_targets_are_followed_then_time_out_to_the_guided_loiter() {
         Some(Msg::HEARTBEAT(h)) => assert_eq!(h.custom_mode, 15, "starts in GUIDED"),
         _ => panic!("no heartbeat"),
     }
-    // GUID_TIMEOUT = 2 s.
+    // GUID_TIMEOUT = 4 s (40 ms of wall time at 100x).
     c.send(&Msg::PARAM_SET(PARAM_SET_DATA {
-        param_value: 2.0,
+        param_value: 4.0,
         target_system: 1,
         target_component: 1,
         param_id: param_id("GUID_TIMEOUT"),
@@ -70,7 +70,7 @@ fn attitude_targets_are_followed_then_time_out_to_the_guided_loiter() {
     }));
     let pv = c.recv_until(deadline, |m| matches!(m, Msg::PARAM_VALUE(p) if dynsoar::runtime::mav::param_id_to_string(&p.param_id) == "GUID_TIMEOUT"));
     match pv {
-        Some(Msg::PARAM_VALUE(p)) => assert_eq!(p.param_value, 2.0),
+        Some(Msg::PARAM_VALUE(p)) => assert_eq!(p.param_value, 4.0),
         _ => panic!("no PARAM_VALUE"),
     }
     // Bad setpoints: NaN quaternion, thrust out of range. Then a roll beyond mu_max (clamped).
@@ -105,7 +105,7 @@ fn attitude_targets_are_followed_then_time_out_to_the_guided_loiter() {
             "stopped"
         };
         samples.push((t_rel, roll, phase));
-        if t_rel > 24.0 {
+        if t_rel > 27.0 {
             break;
         }
     }
@@ -128,8 +128,8 @@ fn attitude_targets_are_followed_then_time_out_to_the_guided_loiter() {
     for r in &b {
         assert_close(-60.0, *r, 0.0, 1.5, "roll clamped to -mu_max");
     }
-    // After the stream stops the last target holds until GUID_TIMEOUT (2 s) ...
-    for r in roll_at(stop_at + 0.3, stop_at + 1.7) {
+    // After the stream stops the last target holds until GUID_TIMEOUT (4 s) ...
+    for r in roll_at(stop_at + 0.3, stop_at + 3.6) {
         assert_close(
             -60.0,
             r,
@@ -140,7 +140,7 @@ fn attitude_targets_are_followed_then_time_out_to_the_guided_loiter() {
     }
     // ... then the guided loiter takes the roll back (clockwise circle: it banks away
     // from -60 deg toward the loiter's bank).
-    let late = roll_at(stop_at + 4.5, stop_at + 9.0);
+    let late = roll_at(stop_at + 6.5, stop_at + 12.0);
     assert!(!late.is_empty());
     let mean = late.iter().sum::<f64>() / late.len() as f64;
     assert!(

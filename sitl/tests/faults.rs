@@ -48,7 +48,7 @@ fn twenty_percent_loss_on_the_companion_link_keeps_the_session() {
     let gcs = free_udp_port();
     let gcs_sock = std::net::UdpSocket::bind(("127.0.0.1", gcs)).unwrap();
     gcs_sock.set_nonblocking(true).unwrap();
-    let mut sitl = spawn(&dir, comp, gcs, "1:loss=0.2,seed=11", "50", "100000");
+    let mut sitl = spawn(&dir, comp, gcs, "1:loss=0.2,seed=11", "20", "100000");
     let mut c = Client::new(comp);
     let deadline = Instant::now() + Duration::from_secs(30);
     // Contact (retry: our datagrams are lost too).
@@ -138,6 +138,24 @@ fn twenty_percent_loss_on_the_companion_link_keeps_the_session() {
     }
     // The GCS sees the companion's heartbeats (routing), through the lossy link.
     drain_gcs(&mut companion_seen_by_gcs);
+    // Leave GUIDED before stopping so no override times out after the stream ends.
+    for _ in 0..20 {
+        c.send(&Msg::COMMAND_LONG(COMMAND_LONG_DATA {
+            param1: 1.0,
+            param2: 12.0,
+            command: MavCmd::MAV_CMD_DO_SET_MODE,
+            target_system: 1,
+            target_component: 1,
+            ..COMMAND_LONG_DATA::DEFAULT
+        }));
+        if c.recv_until(Instant::now() + Duration::from_millis(60), |m| {
+            matches!(m, Msg::COMMAND_ACK(_))
+        })
+        .is_some()
+        {
+            break;
+        }
+    }
     let summary = sitl.stop();
     // About 30 heartbeats and 300 attitudes in 30 s, each kept with probability 0.8.
     assert!((18..=36).contains(&hbs), "{hbs} heartbeats");
