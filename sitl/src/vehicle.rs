@@ -84,6 +84,11 @@ const REQUESTABLE: [u32; 11] = [
     ids::HOME_POSITION,
 ];
 
+/// How often the tlog is flushed, simulated s. Short enough that the buffer never fills
+/// between flushes (so the file on disk ends on a whole record even if the process is
+/// killed with SIGKILL, losing at most this much).
+const TLOG_FLUSH_S: f64 = 0.1;
+
 /// One endpoint's stream schedule: interval (s) and next due time (s).
 #[derive(Debug, Clone, Default)]
 pub struct Streams {
@@ -532,7 +537,7 @@ impl Sitl {
         for ep in self.endpoints.iter_mut() {
             ep.flush(t);
         }
-        if t - self.tlog_flush_t >= 1.0 {
+        if t - self.tlog_flush_t >= TLOG_FLUSH_S {
             self.tlog_flush_t = t;
             if let Some(w) = self.tlog.as_mut() {
                 let _ = w.flush();
