@@ -89,6 +89,90 @@ struct RunArgs {
     /// Print nothing but the summary.
     #[arg(long)]
     quiet: bool,
+    /// At exit, write PNG plots `<PREFIX>-track.png`, `<PREFIX>-height.png` and
+    /// `<PREFIX>-power.png` (ground track, height and airspeed, panel/drag/battery power).
+    #[arg(long, value_name = "PREFIX")]
+    plot: Option<PathBuf>,
+}
+
+/// Samples for the plots, one per simulated 0.5 s.
+#[derive(Default)]
+struct History {
+    t: Vec<f64>,
+    north: Vec<f64>,
+    east: Vec<f64>,
+    h: Vec<f64>,
+    v: Vec<f64>,
+    panel_w: Vec<f64>,
+    drag_w: Vec<f64>,
+    battery_w: Vec<f64>,
+}
+
+impl History {
+    fn push(&mut self, p: &plant::Plant) {
+        let [n, e] = p.north_east_m();
+        self.t.push(p.t_s);
+        self.north.push(n);
+        self.east.push(e);
+        self.h.push(p.state.h_m);
+        self.v.push(p.state.v_mps);
+        self.panel_w.push(p.now.panel_w);
+        self.drag_w.push(p.now.drag_w);
+        self.battery_w.push(p.now.battery_net_w);
+    }
+
+    fn series(x: &[f64], y: &[f64], label: &str) -> dynsoar::mission::plot::Series {
+        dynsoar::mission::plot::Series::new(
+            label,
+            x.iter().copied().zip(y.iter().copied()).collect(),
+        )
+    }
+
+    fn write(&self, prefix: &Path) -> Result<Vec<PathBuf>> {
+        use dynsoar::mission::plot::lines;
+        if let Some(d) = prefix.parent() {
+            if !d.as_os_str().is_empty() {
+                std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
+            }
+        }
+        let name = |suffix: &str| {
+            let mut s = prefix.as_os_str().to_os_string();
+            s.push(format!("-{suffix}.png"));
+            PathBuf::from(s)
+        };
+        let track = name("track");
+        lines(
+            &track,
+            "Ground track",
+            "east of home (m)",
+            "north of home (m)",
+            &[Self::series(&self.east, &self.north, "track")],
+        )?;
+        let height = name("height");
+        lines(
+            &height,
+            "Height and airspeed",
+            "simulated time (s)",
+            "m, m/s",
+            &[
+                Self::series(&self.t, &self.h, "height h (m)"),
+                Self::series(&self.t, &self.v, "airspeed V (m/s)"),
+            ],
+        )?;
+        let power = name("power");
+        lines(
+            &power,
+            "Power",
+            "simulated time (s)",
+            "W",
+            &[
+                Self::series(&self.t, &self.panel_w, "panel (MPPT input)"),
+                Self::series(&self.t, &self.drag_w, "drag D V"),
+                Self::series(&self.t, &self.battery_w, "into the battery"),
+            ],
+        )?;
+        Ok(vec![track, height, power])
+    }
 }
 
 /// Largest wall-clock lag behind the `--speedup` schedule that is caught up by running
@@ -326,6 +410,8 @@ fn run(a: &RunArgs) -> Result<()> {
     let mut steps: u64 = 0;
     let mut last_report = Instant::now();
     let mut slipped = Duration::ZERO;
+    let mut history = History::default();
+    let mut next_sample_s = 0.0;
     loop {
         if stop.load(Ordering::SeqCst) {
             break;
@@ -340,6 +426,10 @@ fn run(a: &RunArgs) -> Result<()> {
         sitl.plant.step(&cmd);
         steps += 1;
         sitl.after_step();
+        if a.plot.is_some() && sitl.plant.t_s >= next_sample_s {
+            next_sample_s += 0.5;
+            history.push(&sitl.plant);
+        }
         if a.speedup > 0.0 {
             let due = Duration::from_secs_f64(sitl.plant.t_s / a.speedup) + slipped;
             let el = wall0.elapsed();
@@ -369,6 +459,13 @@ fn run(a: &RunArgs) -> Result<()> {
     }
     if let Some(w) = sitl.tlog.as_mut() {
         w.flush().context("flushing tlog")?;
+    }
+    if let Some(prefix) = &a.plot {
+        for f in history.write(prefix)? {
+            if !a.quiet {
+                eprintln!("dynsoar-sitl: wrote {}", f.display());
+            }
+        }
     }
     let mut s = summary(&sitl, &sc, wall0.elapsed().as_secs_f64());
     s["wall_slip_s"] = serde_json::json!(slipped.as_secs_f64());

@@ -77,6 +77,8 @@ fn run(dir: &std::path::Path, scen: &std::path::Path, seconds: f64) -> serde_jso
     let mut s = Sitl::spawn(
         dir,
         &[
+            "--plot".into(),
+            dir.join("plots/run").display().to_string(),
             "--scenario".into(),
             scen.display().to_string(),
             "--speedup".into(),
@@ -152,6 +154,11 @@ fn motor_off_in_still_air_energy_loss_is_drag_power_integrated() {
     );
     let lost = -de_tel;
     assert!(lost > 800.0, "it glided down: {lost} J");
+    // The plots were written (PNG signature).
+    for name in ["track", "height", "power"] {
+        let b = std::fs::read(dir.join(format!("plots/run-{name}.png"))).unwrap();
+        assert_eq!(&b[..4], b"\x89PNG", "{name}");
+    }
 }
 
 #[test]
