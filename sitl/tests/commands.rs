@@ -166,7 +166,7 @@ fn commands_streams_and_parameters() {
         req_stream_id: MavDataStream::MAV_DATA_STREAM_EXTRA1,
         start_stop: 1,
     }));
-    let (mut atts, mut hbs) = (0, 0);
+    let (mut atts, mut hbs) = (0i32, 0i32);
     let end = Instant::now() + Duration::from_millis(1000);
     while Instant::now() < end {
         match c.recv_until(end, |m| matches!(m, Msg::ATTITUDE(_) | Msg::HEARTBEAT(_))) {
@@ -176,7 +176,7 @@ fn commands_streams_and_parameters() {
         }
     }
     assert!(
-        (atts as i32 - hbs as i32).abs() <= 2,
+        (atts - hbs).abs() <= 2,
         "ATTITUDE at 1 Hz: {atts} vs {hbs} heartbeats"
     );
     // An empty mission, answered with the requested mission type.
