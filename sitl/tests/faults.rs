@@ -320,3 +320,68 @@ fn malformed_frames_are_counted_exactly_and_ignored() {
     assert_eq!(summary["autopilot"]["attitude_targets"], 0);
     assert_eq!(summary["mode"], "LOITER");
 }
+
+#[test]
+fn latency_delays_both_directions_and_duplicates_arrive_twice() {
+    let dir = scratch("latency");
+    let comp = free_udp_port();
+    let gcs = free_udp_port();
+    let mut sitl = spawn(
+        &dir,
+        comp,
+        gcs,
+        "1:latency_ms=1000,duplicate=1.0,seed=2",
+        "10",
+        "100000",
+    );
+    let mut c = Client::new(comp);
+    let hb_msg = companion_heartbeat();
+    contact(&mut c, &hb_msg);
+    // Every datagram arrives twice: consecutive frames with the same sequence number.
+    let mut buf = [0u8; 2048];
+    let mut seqs = Vec::new();
+    let end = Instant::now() + Duration::from_millis(300);
+    while Instant::now() < end {
+        if let Ok((n, _)) = c.sock.recv_from(&mut buf) {
+            if n > 4 && buf[0] == 0xFD {
+                seqs.push(buf[4]);
+            }
+        }
+    }
+    assert!(seqs.len() > 20);
+    let pairs = seqs.windows(2).filter(|w| w[0] == w[1]).count();
+    assert!(pairs * 2 >= seqs.len() - 2, "duplicates: {seqs:?}");
+    // Round trip: the SYSTEM_TIME produced by a request carries a time about 2 s (1 s each
+    // way) after the newest telemetry we had seen when we sent it.
+    let mut last_seen_ms = 0u32;
+    let t_end = Instant::now() + Duration::from_millis(200);
+    while let Some(m) = c.recv_until(t_end, |m| matches!(m, Msg::ATTITUDE(_))) {
+        if let Msg::ATTITUDE(a) = m {
+            last_seen_ms = a.time_boot_ms;
+        }
+    }
+    assert!(last_seen_ms > 0);
+    c.send(&Msg::COMMAND_LONG(COMMAND_LONG_DATA {
+        param1: 2.0,
+        command: MavCmd::MAV_CMD_REQUEST_MESSAGE,
+        target_system: 1,
+        target_component: 1,
+        ..COMMAND_LONG_DATA::DEFAULT
+    }));
+    // The ACK comes first, then the requested SYSTEM_TIME (sent before the next step's
+    // streams).
+    let t_end = Instant::now() + Duration::from_secs(3);
+    let ack = c.recv_until(t_end, |m| matches!(m, Msg::COMMAND_ACK(_)));
+    assert!(ack.is_some(), "no ACK");
+    let got = match c.recv_until(t_end, |m| matches!(m, Msg::SYSTEM_TIME(_))) {
+        Some(Msg::SYSTEM_TIME(s)) => Some(s.time_boot_ms),
+        _ => None,
+    };
+    let rt_s = f64::from(got.expect("requested SYSTEM_TIME") - last_seen_ms) / 1000.0;
+    assert!(
+        (1.9..=2.8).contains(&rt_s),
+        "round trip {rt_s} s with 1 s latency each way"
+    );
+    let summary = sitl.stop();
+    assert!(summary["links"][1]["stats"]["duplicated"].as_u64().unwrap() > 20);
+}
