@@ -186,7 +186,8 @@ pub struct Sitl {
     pub counters: InputCounters,
     /// Frames sent by the vehicle.
     pub frames_sent: u64,
-    seq: u8,
+    /// Outgoing sequence number per endpoint.
+    seq: Vec<u8>,
     boot_unix_s: f64,
     ground_reported: bool,
     /// STATUSTEXTs sent (for the summary).
@@ -206,6 +207,7 @@ impl Sitl {
         tlog: Option<TlogWriter>,
     ) -> Sitl {
         let streams = endpoints.iter().map(|_| Streams::defaults()).collect();
+        let n_endpoints = endpoints.len();
         let (wind_exp, wind_href) = match plant.model.wind.profile {
             WindProfile::PowerLaw {
                 exponent, h_ref_m, ..
@@ -222,7 +224,7 @@ impl Sitl {
             tlog,
             counters: InputCounters::default(),
             frames_sent: 0,
-            seq: 0,
+            seq: vec![0; n_endpoints],
             boot_unix_s: boot,
             ground_reported: false,
             statustexts: Vec::new(),
@@ -247,21 +249,29 @@ impl Sitl {
     }
 
     /// Send a frame built from the next header.
-    fn send_frame_to(
-        &mut self,
-        targets: &[usize],
-        build: impl FnOnce(mavlink::MavHeader) -> Vec<u8>,
-    ) {
-        let h = mav::header(VEHICLE_SYSID, AUTOPILOT_COMPID, self.seq);
-        self.seq = self.seq.wrapping_add(1);
-        let bytes = build(h);
-        self.log(&bytes);
+    fn send_frame_to(&mut self, targets: &[usize], build: impl Fn(mavlink::MavHeader) -> Vec<u8>) {
+        // Each link has its own sequence (as ArduPilot's channels do), so a ground station
+        // sees no gaps when another link asked for higher rates. The tlog gets one copy.
         self.frames_sent += 1;
         let t = self.plant.t_s;
+        let mut logged = false;
         for &k in targets {
+            let Some(seq) = self.seq.get_mut(k) else {
+                continue;
+            };
+            let bytes = build(mav::header(VEHICLE_SYSID, AUTOPILOT_COMPID, *seq));
+            *seq = seq.wrapping_add(1);
+            if !logged {
+                self.log(&bytes);
+                logged = true;
+            }
             if let Some(ep) = self.endpoints.get_mut(k) {
                 ep.send(t, &bytes);
             }
+        }
+        if !logged {
+            let bytes = build(mav::header(VEHICLE_SYSID, AUTOPILOT_COMPID, 0));
+            self.log(&bytes);
         }
     }
 
