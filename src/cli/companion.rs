@@ -25,6 +25,11 @@ pub struct Args {
     /// Where MAVLink parameter values persist (overrides the settings file's [params].file).
     #[arg(long)]
     pub params_file: Option<PathBuf>,
+    /// Warm-start cache of the optimiser (JSON): read at start to seed the first solve, and
+    /// rewritten after each converged plan. Its content is never flown without a converged
+    /// re-solve for the current conditions.
+    #[arg(long)]
+    pub plan_cache: Option<PathBuf>,
     /// Write a tlog of the whole session into this directory.
     #[arg(long)]
     pub tlog: Option<PathBuf>,
@@ -92,6 +97,7 @@ pub fn options(args: &Args) -> anyhow::Result<Options> {
         signing,
         max_wall_s: args.duration,
         max_flight_s: None,
+        plan_cache: args.plan_cache.clone(),
         status_every_s: (args.status_every > 0.0).then_some(args.status_every),
     })
 }
@@ -133,6 +139,17 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 30.0)]
     pub duration: f64,
 }
+
+/// A private copy of the shipped warm-start cache of the paper's dusk case
+/// (`params/companion/warm_paper_dusk.json`) in `dir`, so runs never rewrite the shipped one.
+pub fn shipped_cache(dir: &Path) -> anyhow::Result<PathBuf> {
+    let p = dir.join(format!("dynsoar-warm-{}.json", std::process::id()));
+    std::fs::write(&p, WARM_PAPER_DUSK_JSON)?;
+    Ok(p)
+}
+
+/// The shipped warm-start cache (converged dusk and no-wind cycles of the optimiser).
+pub const WARM_PAPER_DUSK_JSON: &str = include_str!("../../params/companion/warm_paper_dusk.json");
 
 /// The SITL binary beside the running executable.
 pub fn sitl_binary() -> anyhow::Result<PathBuf> {
@@ -233,6 +250,7 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
         signing: None,
         max_wall_s: Some(args.duration),
         max_flight_s: None,
+        plan_cache: Some(shipped_cache(&std::env::temp_dir())?),
         status_every_s: None,
     };
     let rt = tokio::runtime::Builder::new_multi_thread()

@@ -53,6 +53,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         signing: None,
         max_wall_s: Some(args.duration / args.speedup.max(0.1) * 3.0 + 120.0),
         max_flight_s: Some(args.duration),
+        plan_cache: Some(crate::cli::companion::shipped_cache(&args.out)?),
         status_every_s: None,
     };
     println!(

@@ -51,22 +51,11 @@ pub const PLANE_MODE_GUIDED: u32 = 15;
 /// ArduPlane LOITER custom mode.
 pub const PLANE_MODE_LOITER: u32 = 12;
 
-/// Name of an ArduPlane custom mode.
+/// Name of an ArduPlane custom mode ([`crate::runtime::mav::PlaneMode`]).
 pub fn plane_mode_name(m: u32) -> &'static str {
-    match m {
-        0 => "MANUAL",
-        1 => "CIRCLE",
-        2 => "STABILIZE",
-        5 => "FBWA",
-        6 => "FBWB",
-        7 => "CRUISE",
-        10 => "AUTO",
-        11 => "RTL",
-        12 => "LOITER",
-        15 => "GUIDED",
-        24 => "THERMAL",
-        _ => "OTHER",
-    }
+    crate::runtime::mav::PlaneMode::from_number(m)
+        .map(|p| p.name())
+        .unwrap_or("OTHER")
 }
 
 /// The companion's state, as `DS_STATE` reports it.
@@ -105,6 +94,9 @@ pub struct Options {
     pub max_wall_s: Option<f64>,
     /// Stop after this much flight time (the autopilot's clock), s.
     pub max_flight_s: Option<f64>,
+    /// Warm-start cache (JSON): read at start to seed the first solve, rewritten after
+    /// every converged plan. Never flown without a converged re-solve.
+    pub plan_cache: Option<PathBuf>,
     /// Print a status line every this many seconds of wall time (None: quiet).
     pub status_every_s: Option<f64>,
 }
@@ -244,6 +236,7 @@ struct PlannerState {
     busy: bool,
     last_start_flight_s: Option<f64>,
     warm: Option<Warm>,
+    warm_no_wind: Option<Warm>,
     no_wind_w: Option<f64>,
     no_wind_i1: f64,
     cycles_at_plan: u64,
@@ -284,6 +277,7 @@ pub struct Companion {
     weak_msg_flight_s: f64,
     force_replan: bool,
     next_reposition_s: f64,
+    started: Instant,
 }
 
 fn finite(v: f64) -> Option<f64> {
@@ -315,6 +309,11 @@ impl Companion {
         } else {
             cfg.link.system_id
         };
+        let mut planner_state = PlannerState::default();
+        if let Some(c) = opts.plan_cache.as_deref().and_then(planner::read_cache) {
+            planner_state.warm = c.ds.and_then(Warm::from_record);
+            planner_state.warm_no_wind = c.no_wind.and_then(Warm::from_record);
+        }
         let c = Companion {
             params,
             wind,
@@ -325,7 +324,7 @@ impl Companion {
             },
             clock: VehicleClock::default(),
             plan: None,
-            planner: PlannerState::default(),
+            planner: planner_state,
             state: DsState::NoLink,
             phase_s: None,
             last_phase_flight_s: 0.0,
@@ -350,6 +349,7 @@ impl Companion {
             weak_msg_flight_s: f64::NEG_INFINITY,
             force_replan: false,
             next_reposition_s: f64::NEG_INFINITY,
+            started: Instant::now(),
             opts,
         };
         (c, warns)
@@ -368,7 +368,12 @@ impl Companion {
         }
     }
 
+    /// Flight time now; before the autopilot's clock is known, the wall time since start
+    /// (so heartbeats go out and a udpin autopilot learns our address).
     fn flight_now(&self, now: Instant) -> f64 {
+        if self.clock.at.is_none() {
+            return now.duration_since(self.started).as_secs_f64();
+        }
         self.clock.now(now)
     }
 
@@ -1003,6 +1008,7 @@ impl Companion {
             with_no_wind,
             soc: self.v.soc,
             warm: self.planner.warm.clone(),
+            warm_no_wind: self.planner.warm_no_wind.clone(),
         })
     }
 
@@ -1012,6 +1018,9 @@ impl Companion {
         if let Some(nw) = out.no_wind_power_w {
             self.planner.no_wind_w = Some(nw);
         }
+        if out.warm_no_wind.is_some() {
+            self.planner.warm_no_wind = out.warm_no_wind.clone();
+        }
         match out.plan {
             Some(mut p) if p.is_valid() => {
                 self.planner.no_wind_i1 = p.i1_w;
@@ -1019,6 +1028,7 @@ impl Companion {
                     p.no_wind_power_w = self.planner.no_wind_w;
                 }
                 self.planner.warm = out.warm;
+                self.save_cache();
                 self.summary.plans += 1;
                 self.summary.plan_e_cycle_j = Some(p.energy.sp_j());
                 let gain = p.gain_w();
@@ -1071,6 +1081,20 @@ impl Companion {
                     self.disengage("no valid plan", t);
                 }
             }
+        }
+    }
+
+    /// Persist the warm starts (the last converged DS and no-wind cycles).
+    fn save_cache(&self) {
+        let Some(path) = &self.opts.plan_cache else {
+            return;
+        };
+        let c = planner::WarmCache {
+            ds: self.planner.warm.as_ref().map(|w| w.record()),
+            no_wind: self.planner.warm_no_wind.as_ref().map(|w| w.record()),
+        };
+        if let Err(e) = planner::write_cache(path, &c) {
+            tracing::warn!("cannot write plan cache {}: {e}", path.display());
         }
     }
 

@@ -37,8 +37,10 @@ pub struct PlanRequest {
     pub with_no_wind: bool,
     /// Battery state of charge at request (recorded in the plan).
     pub soc: f64,
-    /// Warm start.
+    /// Warm start of the DS cycle.
     pub warm: Option<Warm>,
+    /// Warm start of the no-wind comparison.
+    pub warm_no_wind: Option<Warm>,
 }
 
 /// What the worker hands back.
@@ -54,11 +56,120 @@ pub struct PlanOutcome {
     pub solve_ms: f64,
     /// Warm start for the next request.
     pub warm: Option<Warm>,
+    /// Warm start of the no-wind comparison for the next request.
+    pub warm_no_wind: Option<Warm>,
 }
 
 /// The optimiser's own solution kept for warm starts.
 #[derive(Debug, Clone)]
 pub struct Warm(CycleSolution);
+
+/// A converged cycle as stored in the warm-start cache file (JSON): enough for
+/// `solve_cycle`'s warm start (states, controls, `t_f`, turn sign, multipliers).
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct WarmRecord {
+    /// `t_f`, s.
+    pub tf_s: f64,
+    /// Node times.
+    pub t_s: Vec<f64>,
+    /// Node states.
+    pub states: Vec<crate::physics::dynamics::State<f64>>,
+    /// Interval controls.
+    pub controls: Vec<crate::physics::dynamics::Control<f64>>,
+    /// Turn sign.
+    pub turn_sign: f64,
+    /// Multipliers `[eq, ineq, lower, upper]`.
+    pub multipliers: [Vec<f64>; 4],
+    /// Average net power found, W (informative).
+    pub avg_net_power_w: f64,
+}
+
+/// The warm-start cache: the last converged DS cycle and no-wind cycle. It only seeds the
+/// next solve; nothing from it is flown without a converged re-solve.
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
+pub struct WarmCache {
+    /// DS cycle.
+    pub ds: Option<WarmRecord>,
+    /// No-wind comparison.
+    pub no_wind: Option<WarmRecord>,
+}
+
+impl Warm {
+    /// For the cache file.
+    pub fn record(&self) -> WarmRecord {
+        let s = &self.0;
+        WarmRecord {
+            tf_s: s.tf_s,
+            t_s: s.t_s.clone(),
+            states: s.states.clone(),
+            controls: s.controls.clone(),
+            turn_sign: s.turn_sign,
+            multipliers: [
+                s.multipliers.eq.clone(),
+                s.multipliers.ineq.clone(),
+                s.multipliers.lower.clone(),
+                s.multipliers.upper.clone(),
+            ],
+            avg_net_power_w: s.avg_net_power_w,
+        }
+    }
+
+    /// From a cache record (None if inconsistent).
+    pub fn from_record(r: WarmRecord) -> Option<Warm> {
+        let m = r.controls.len();
+        if m < 2 || r.states.len() != m + 1 || !r.tf_s.is_finite() || r.tf_s <= 0.0 {
+            return None;
+        }
+        let [eq, ineq, lower, upper] = r.multipliers;
+        Some(Warm(CycleSolution {
+            status: crate::optim::SolveStatus::Converged,
+            converged: true,
+            tf_s: r.tf_s,
+            t_s: r.t_s,
+            states: r.states,
+            controls: r.controls,
+            energy: Default::default(),
+            energy_closure_j: 0.0,
+            avg_net_power_w: r.avg_net_power_w,
+            p_thrust_max_w: 0.0,
+            min_clearance_m: 0.0,
+            h_min_m: 0.0,
+            iterations: 0,
+            solve_ms: 0.0,
+            qp_ms: 0.0,
+            kkt_residual: 0.0,
+            feas_residual: 0.0,
+            turn_sign: r.turn_sign,
+            substeps: 0,
+            starts: Vec::new(),
+            multipliers: crate::optim::Multipliers {
+                eq,
+                ineq,
+                lower,
+                upper,
+            },
+        }))
+    }
+}
+
+/// Read a cache file (None when missing or unreadable).
+pub fn read_cache(path: &std::path::Path) -> Option<WarmCache> {
+    let text = std::fs::read_to_string(path).ok()?;
+    serde_json::from_str(&text).ok()
+}
+
+/// Write a cache file (atomic rename).
+pub fn write_cache(path: &std::path::Path, c: &WarmCache) -> std::io::Result<()> {
+    let text = serde_json::to_string(c).map_err(std::io::Error::other)?;
+    if let Some(d) = path.parent() {
+        if !d.as_os_str().is_empty() {
+            std::fs::create_dir_all(d)?;
+        }
+    }
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, text)?;
+    std::fs::rename(tmp, path)
+}
 
 /// `I_1` (eq. 22) of the aircraft in the attenuated sun, W (0 at night).
 pub fn i1_w(ac: &AircraftFile, sun: &Sun, attenuation: f64) -> f64 {
@@ -130,17 +241,25 @@ pub fn solve(req: PlanRequest) -> PlanOutcome {
         }
     };
     let mut no_wind_power_w = None;
+    let mut warm_no_wind = None;
     if req.with_no_wind && plan.is_some() {
         let nw = prob.without_wind();
+        // The comparison gets a budget as long as the DS solve had.
+        let budget = req.deadline.saturating_duration_since(t0);
         let sqp_nw = SqpSettings {
-            deadline: Some(
-                req.deadline
-                    .max(Instant::now() + std::time::Duration::from_secs(5)),
-            ),
+            deadline: Some(Instant::now() + budget),
             ..sqp.clone()
         };
-        match solve_cycle(&nw, &sqp_nw, None) {
-            Ok(s) if s.converged => no_wind_power_w = Some(s.avg_net_power_w),
+        let w = req.warm_no_wind.as_ref().map(|w| &w.0);
+        let mut r = solve_cycle(&nw, &sqp_nw, w);
+        if w.is_some() && !matches!(&r, Ok(s) if s.converged) {
+            r = solve_cycle(&nw, &sqp_nw, None);
+        }
+        match r {
+            Ok(s) if s.converged => {
+                no_wind_power_w = Some(s.avg_net_power_w);
+                warm_no_wind = Some(Warm(s));
+            }
             Ok(s) => message = format!("no-wind comparison {}", s.status.as_str()),
             Err(e) => message = format!("no-wind comparison: {e}"),
         }
@@ -151,6 +270,7 @@ pub fn solve(req: PlanRequest) -> PlanOutcome {
         message,
         solve_ms: t0.elapsed().as_secs_f64() * 1e3,
         warm: warm_out,
+        warm_no_wind,
     }
 }
 
@@ -177,6 +297,7 @@ mod tests {
             with_no_wind: true,
             soc: 0.8,
             warm: None,
+            warm_no_wind: None,
         }
     }
 

@@ -7,8 +7,9 @@
 //! The companion connects with `udpout:127.0.0.1:<tap port>`; the tap sends to the
 //! autopilot's `udpin` address.
 
+use crate::runtime::mav::FrameResult;
 use mavlink::dialects::ardupilotmega as apm;
-use mavlink::{MavHeader, MavlinkVersion, Message};
+use mavlink::Message;
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
@@ -45,55 +46,23 @@ pub struct Tap {
     threads: Vec<std::thread::JoinHandle<()>>,
 }
 
-/// Split a datagram into MAVLink frames and decode each (v1 and v2; CRC not checked).
+/// Split a datagram into MAVLink frames and decode those with a valid CRC
+/// ([`crate::runtime::mav::parse_datagram`]): `(sysid, compid, message)`.
 pub fn decode_frames(buf: &[u8]) -> Vec<(u8, u8, Option<apm::MavMessage>)> {
-    let mut out = Vec::new();
-    let mut i = 0;
-    while i < buf.len() {
-        match buf[i] {
-            0xFD if i + 12 <= buf.len() => {
-                let len = buf[i + 1] as usize;
-                let signed = buf[i + 2] & 1 == 1;
-                let total = 12 + len + if signed { 13 } else { 0 };
-                if i + total > buf.len() {
-                    break;
-                }
-                let id = buf[i + 7] as u32 | (buf[i + 8] as u32) << 8 | (buf[i + 9] as u32) << 16;
-                let payload = &buf[i + 10..i + 10 + len];
-                let msg = apm::MavMessage::parse(MavlinkVersion::V2, id, payload).ok();
-                out.push((buf[i + 5], buf[i + 6], msg));
-                i += total;
+    crate::runtime::mav::parse_datagram(buf)
+        .into_iter()
+        .filter_map(|f| match f {
+            FrameResult::Message { header, msg, .. } => {
+                Some((header.system_id as u8, header.component_id, Some(*msg)))
             }
-            0xFE if i + 8 <= buf.len() => {
-                let len = buf[i + 1] as usize;
-                let total = 8 + len;
-                if i + total > buf.len() {
-                    break;
-                }
-                let id = buf[i + 5] as u32;
-                let payload = &buf[i + 6..i + 6 + len];
-                let msg = apm::MavMessage::parse(MavlinkVersion::V1, id, payload).ok();
-                out.push((buf[i + 3], buf[i + 4], msg));
-                i += total;
-            }
-            _ => i += 1,
-        }
-    }
-    out
+            _ => None,
+        })
+        .collect()
 }
 
-/// Encode one MAVLink 2 frame.
+/// Encode one MAVLink 2 frame ([`crate::runtime::mav::encode_v2`]).
 pub fn encode(sysid: u8, compid: u8, msg: &apm::MavMessage) -> Vec<u8> {
-    let mut raw = mavlink::MAVLinkV2MessageRaw::new();
-    raw.serialize_message(
-        MavHeader {
-            system_id: sysid as _,
-            component_id: compid,
-            sequence: 0,
-        },
-        msg,
-    );
-    raw.raw_bytes().to_vec()
+    crate::runtime::mav::encode_v2(crate::runtime::mav::header(sysid, compid, 0), msg)
 }
 
 impl Tap {
