@@ -406,7 +406,8 @@ impl Sitl {
                     | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_ACCEL
                     | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_GPS
                     | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE
-                    | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_BATTERY;
+                    | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_BATTERY
+                    | MavSysStatusSensor::MAV_SYS_STATUS_AHRS;
                 let v = p.battery_voltage_v();
                 let cur_a = if v > 0.0 {
                     -p.now.battery_net_w / v
@@ -416,7 +417,11 @@ impl Sitl {
                 vec![Msg::SYS_STATUS(SYS_STATUS_DATA {
                     onboard_control_sensors_present: s,
                     onboard_control_sensors_enabled: s,
-                    onboard_control_sensors_health: s,
+                    // ArduPilot reports the fence healthy when it is not breached, even if
+                    // no fence is present (MAVProxy warns "fence breach" otherwise).
+                    onboard_control_sensors_health: s
+                        | MavSysStatusSensor::MAV_SYS_STATUS_GEOFENCE
+                        | MavSysStatusSensor::MAV_SYS_STATUS_AHRS,
                     load: 100,
                     voltage_battery: (v * 1000.0) as u16,
                     current_battery: (cur_a * 100.0).round().clamp(-32767.0, 32767.0) as i16,
