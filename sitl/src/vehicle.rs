@@ -846,6 +846,22 @@ impl Sitl {
                 return None;
             }
             MavCmd::MAV_CMD_DO_REPOSITION => self.reposition(p, int_pos),
+            MavCmd::MAV_CMD_DO_CHANGE_SPEED => {
+                // param1 speed type (0/1 airspeed; ground speed is not supported), param2
+                // speed m/s (-1 = no change). Sets the navigation controller's airspeed.
+                let v = f64::from(p[1]);
+                let vmin = self.plant.model.aircraft.v_min_mps;
+                if p[0] > 1.5 {
+                    MavResult::MAV_RESULT_UNSUPPORTED
+                } else if v == -1.0 {
+                    MavResult::MAV_RESULT_ACCEPTED
+                } else if v.is_finite() && v >= vmin && v <= 60.0 {
+                    self.ap.cfg.cruise_speed_mps = v;
+                    MavResult::MAV_RESULT_ACCEPTED
+                } else {
+                    MavResult::MAV_RESULT_DENIED
+                }
+            }
             _ => MavResult::MAV_RESULT_UNSUPPORTED,
         };
         Some(r)

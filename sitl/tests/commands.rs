@@ -328,6 +328,30 @@ fn commands_streams_and_parameters() {
         MavResult::MAV_RESULT_UNSUPPORTED
     );
 
+    // DO_CHANGE_SPEED: inside V_min..60 m/s accepted, below the stall margin denied.
+    assert_eq!(
+        ack_of(
+            &mut c,
+            &long(
+                MavCmd::MAV_CMD_DO_CHANGE_SPEED,
+                [0.0, 15.0, -1.0, 0.0, 0.0, 0.0, 0.0]
+            ),
+            MavCmd::MAV_CMD_DO_CHANGE_SPEED
+        ),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    assert_eq!(
+        ack_of(
+            &mut c,
+            &long(
+                MavCmd::MAV_CMD_DO_CHANGE_SPEED,
+                [0.0, 3.0, -1.0, 0.0, 0.0, 0.0, 0.0]
+            ),
+            MavCmd::MAV_CMD_DO_CHANGE_SPEED
+        ),
+        MavResult::MAV_RESULT_DENIED
+    );
+
     // DO_REPOSITION without the change-mode flag outside GUIDED: FAILED. With it: GUIDED, and
     // the aircraft heads for the new loiter point 300 m east of home.
     let target_lat = 45.0f64;
