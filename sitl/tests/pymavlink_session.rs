@@ -10,7 +10,6 @@ use dynsoar::physics::ephemeris::sun_position;
 use dynsoar::physics::frames::true_heading_to_paper_rad;
 use dynsoar::physics::solar::solar_power_w;
 use dynsoar::physics::sun::Sun;
-use std::time::Duration;
 
 #[test]
 fn pymavlink_session_heartbeat_guided_wind_battery_and_tlog() {
@@ -24,8 +23,8 @@ fn pymavlink_session_heartbeat_guided_wind_battery_and_tlog() {
     let gcs = free_udp_port();
     let comp = free_udp_port();
     let tlog = dir.join("run.tlog");
-    let py = python_with_pymavlink();
-    assert!(py.exists() || py.to_string_lossy().contains("python"));
+    // Make the venv before the SITL starts (the first run installs pymavlink from PyPI).
+    let _ = python_with_pymavlink();
     let mut sitl = Sitl::spawn(
         &dir,
         &[
@@ -166,5 +165,4 @@ fn pymavlink_session_heartbeat_guided_wind_battery_and_tlog() {
     // Timestamps are the simulated UTC: they start at the scenario's start time.
     let first = r["first"].as_f64().unwrap();
     assert_close(sc.start_unix_s(), first, 0.0, 1.0, "first tlog timestamp");
-    let _ = Duration::from_secs(0);
 }
