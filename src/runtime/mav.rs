@@ -470,6 +470,27 @@ mod tests {
     }
 
     #[test]
+    fn mavlink1_frames_are_accepted() {
+        // pymavlink sends MAVLink 1 until it has seen a MAVLink 2 frame.
+        let msg = Msg::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode: 5,
+            ..HEARTBEAT_DATA::DEFAULT
+        });
+        let mut v1 = Vec::new();
+        mavlink::write_v1_msg(&mut v1, header(255, 190, 3), &msg).unwrap();
+        assert_eq!(v1[0], STX_V1);
+        match &parse_datagram(&v1)[0] {
+            FrameResult::Message {
+                header, version, ..
+            } => {
+                assert_eq!(*version, MavlinkVersion::V1);
+                assert_eq!((header.system_id, header.component_id), (255, 190));
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
     fn extended_battery_status_still_decodes_base_fields() {
         let b = BATTERY_STATUS_DATA {
             current_battery: -250,
