@@ -24,7 +24,8 @@ use mavlink::dialects::ardupilotmega::{
     MavFrame, MavModeFlag, MavProtocolCapability, MavResult, MavSeverity, MavState,
     MavSysStatusSensor, MavType, ATTITUDE_DATA, AUTOPILOT_VERSION_DATA, BATTERY_STATUS_DATA,
     GLOBAL_POSITION_INT_DATA, GPS_RAW_INT_DATA, HEARTBEAT_DATA, HOME_POSITION_DATA,
-    MISSION_COUNT_DATA, SYSTEM_TIME_DATA, SYS_STATUS_DATA, VFR_HUD_DATA, WIND_DATA,
+    MISSION_COUNT_DATA, REQUEST_DATA_STREAM_DATA, SYSTEM_TIME_DATA, SYS_STATUS_DATA, VFR_HUD_DATA,
+    WIND_DATA,
 };
 use mavlink::Message;
 use std::collections::BTreeMap;
@@ -82,6 +83,11 @@ const REQUESTABLE: [u32; 11] = [
     ids::WIND,
     ids::HOME_POSITION,
 ];
+
+/// How often the tlog is flushed, simulated s. Short enough that the buffer never fills
+/// between flushes (so the file on disk ends on a whole record even if the process is
+/// killed with SIGKILL, losing at most this much).
+const TLOG_FLUSH_S: f64 = 0.1;
 
 /// One endpoint's stream schedule: interval (s) and next due time (s).
 #[derive(Debug, Clone, Default)]
@@ -180,7 +186,8 @@ pub struct Sitl {
     pub counters: InputCounters,
     /// Frames sent by the vehicle.
     pub frames_sent: u64,
-    seq: u8,
+    /// Outgoing sequence number per endpoint.
+    seq: Vec<u8>,
     boot_unix_s: f64,
     ground_reported: bool,
     /// STATUSTEXTs sent (for the summary).
@@ -200,6 +207,7 @@ impl Sitl {
         tlog: Option<TlogWriter>,
     ) -> Sitl {
         let streams = endpoints.iter().map(|_| Streams::defaults()).collect();
+        let n_endpoints = endpoints.len();
         let (wind_exp, wind_href) = match plant.model.wind.profile {
             WindProfile::PowerLaw {
                 exponent, h_ref_m, ..
@@ -216,7 +224,7 @@ impl Sitl {
             tlog,
             counters: InputCounters::default(),
             frames_sent: 0,
-            seq: 0,
+            seq: vec![0; n_endpoints],
             boot_unix_s: boot,
             ground_reported: false,
             statustexts: Vec::new(),
@@ -241,21 +249,29 @@ impl Sitl {
     }
 
     /// Send a frame built from the next header.
-    fn send_frame_to(
-        &mut self,
-        targets: &[usize],
-        build: impl FnOnce(mavlink::MavHeader) -> Vec<u8>,
-    ) {
-        let h = mav::header(VEHICLE_SYSID, AUTOPILOT_COMPID, self.seq);
-        self.seq = self.seq.wrapping_add(1);
-        let bytes = build(h);
-        self.log(&bytes);
+    fn send_frame_to(&mut self, targets: &[usize], build: impl Fn(mavlink::MavHeader) -> Vec<u8>) {
+        // Each link has its own sequence (as ArduPilot's channels do), so a ground station
+        // sees no gaps when another link asked for higher rates. The tlog gets one copy.
         self.frames_sent += 1;
         let t = self.plant.t_s;
+        let mut logged = false;
         for &k in targets {
+            let Some(seq) = self.seq.get_mut(k) else {
+                continue;
+            };
+            let bytes = build(mav::header(VEHICLE_SYSID, AUTOPILOT_COMPID, *seq));
+            *seq = seq.wrapping_add(1);
+            if !logged {
+                self.log(&bytes);
+                logged = true;
+            }
             if let Some(ep) = self.endpoints.get_mut(k) {
                 ep.send(t, &bytes);
             }
+        }
+        if !logged {
+            let bytes = build(mav::header(VEHICLE_SYSID, AUTOPILOT_COMPID, 0));
+            self.log(&bytes);
         }
     }
 
@@ -390,7 +406,8 @@ impl Sitl {
                     | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_ACCEL
                     | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_GPS
                     | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE
-                    | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_BATTERY;
+                    | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_BATTERY
+                    | MavSysStatusSensor::MAV_SYS_STATUS_AHRS;
                 let v = p.battery_voltage_v();
                 let cur_a = if v > 0.0 {
                     -p.now.battery_net_w / v
@@ -400,7 +417,11 @@ impl Sitl {
                 vec![Msg::SYS_STATUS(SYS_STATUS_DATA {
                     onboard_control_sensors_present: s,
                     onboard_control_sensors_enabled: s,
-                    onboard_control_sensors_health: s,
+                    // ArduPilot reports the fence healthy when it is not breached, even if
+                    // no fence is present (MAVProxy warns "fence breach" otherwise).
+                    onboard_control_sensors_health: s
+                        | MavSysStatusSensor::MAV_SYS_STATUS_GEOFENCE
+                        | MavSysStatusSensor::MAV_SYS_STATUS_AHRS,
                     load: 100,
                     voltage_battery: (v * 1000.0) as u16,
                     current_battery: (cur_a * 100.0).round().clamp(-32767.0, 32767.0) as i16,
@@ -531,7 +552,7 @@ impl Sitl {
         for ep in self.endpoints.iter_mut() {
             ep.flush(t);
         }
-        if t - self.tlog_flush_t >= 1.0 {
+        if t - self.tlog_flush_t >= TLOG_FLUSH_S {
             self.tlog_flush_t = t;
             if let Some(w) = self.tlog.as_mut() {
                 let _ = w.flush();
@@ -573,7 +594,7 @@ impl Sitl {
                     self.endpoints[k].send(t, &bytes);
                 }
                 if local {
-                    self.handle_message(from, *msg);
+                    self.handle_message(from, *msg, &bytes);
                 }
             }
             FrameResult::BadCrc { .. } => self.counters.bad_crc += 1,
@@ -630,7 +651,7 @@ impl Sitl {
         }
     }
 
-    fn handle_message(&mut self, from: usize, msg: Msg) {
+    fn handle_message(&mut self, from: usize, msg: Msg, raw: &[u8]) {
         match msg {
             Msg::SET_ATTITUDE_TARGET(d) => {
                 let mask = d.type_mask;
@@ -731,15 +752,21 @@ impl Sitl {
                 }
             }
             Msg::MISSION_REQUEST_LIST(_) => {
-                self.send_to(
-                    &[from],
-                    &Msg::MISSION_COUNT(MISSION_COUNT_DATA {
-                        count: 0,
-                        target_system: 255,
-                        target_component: 0,
-                    }),
-                );
+                // No missions, fences or rally points: an empty list of the requested type.
+                // `mission_type` is an extension field (payload byte 2) that this build of the
+                // crate does not decode, so it is read from the raw frame and echoed back.
+                let mission_type = mav_payload(raw).get(2).copied().unwrap_or(0);
+                let (sys, comp) = mav_sender(raw);
+                let count = MISSION_COUNT_DATA {
+                    count: 0,
+                    target_system: sys,
+                    target_component: comp,
+                };
+                self.send_frame_to(&[from], |h| {
+                    encode_v2_extended(h, &count, &[mission_type, 0, 0, 0, 0])
+                });
             }
+            Msg::REQUEST_DATA_STREAM(d) => self.request_data_stream(from, &d),
             _ => {}
         }
     }
@@ -819,6 +846,22 @@ impl Sitl {
                 return None;
             }
             MavCmd::MAV_CMD_DO_REPOSITION => self.reposition(p, int_pos),
+            MavCmd::MAV_CMD_DO_CHANGE_SPEED => {
+                // param1 speed type (0/1 airspeed; ground speed is not supported), param2
+                // speed m/s (-1 = no change). Sets the navigation controller's airspeed.
+                let v = f64::from(p[1]);
+                let vmin = self.plant.model.aircraft.v_min_mps;
+                if p[0] > 1.5 {
+                    MavResult::MAV_RESULT_UNSUPPORTED
+                } else if v == -1.0 {
+                    MavResult::MAV_RESULT_ACCEPTED
+                } else if v.is_finite() && v >= vmin && v <= 60.0 {
+                    self.ap.cfg.cruise_speed_mps = v;
+                    MavResult::MAV_RESULT_ACCEPTED
+                } else {
+                    MavResult::MAV_RESULT_DENIED
+                }
+            }
             _ => MavResult::MAV_RESULT_UNSUPPORTED,
         };
         Some(r)
@@ -889,6 +932,44 @@ impl Sitl {
         }
         self.ap.set_guided_point(c);
         MavResult::MAV_RESULT_ACCEPTED
+    }
+
+    /// Legacy `REQUEST_DATA_STREAM` (MAVProxy sends it on connect): ArduPilot's stream groups,
+    /// EXTENDED_STATUS = SYS_STATUS + GPS_RAW_INT, POSITION = GLOBAL_POSITION_INT,
+    /// EXTRA1 = ATTITUDE, EXTRA2 = VFR_HUD, EXTRA3 = SYSTEM_TIME + WIND + BATTERY_STATUS,
+    /// ALL = all of them; rate in Hz, `start_stop = 0` stops the group.
+    fn request_data_stream(&mut self, from: usize, d: &REQUEST_DATA_STREAM_DATA) {
+        use mavlink::dialects::ardupilotmega::MavDataStream as S;
+        let group: &[u32] = match d.req_stream_id {
+            S::MAV_DATA_STREAM_EXTENDED_STATUS => &[ids::SYS_STATUS, ids::GPS_RAW_INT],
+            S::MAV_DATA_STREAM_POSITION => &[ids::GLOBAL_POSITION_INT],
+            S::MAV_DATA_STREAM_EXTRA1 => &[ids::ATTITUDE],
+            S::MAV_DATA_STREAM_EXTRA2 => &[ids::VFR_HUD],
+            S::MAV_DATA_STREAM_EXTRA3 => &[ids::SYSTEM_TIME, ids::WIND, ids::BATTERY_STATUS],
+            S::MAV_DATA_STREAM_ALL => &[
+                ids::SYS_STATUS,
+                ids::GPS_RAW_INT,
+                ids::GLOBAL_POSITION_INT,
+                ids::ATTITUDE,
+                ids::VFR_HUD,
+                ids::SYSTEM_TIME,
+                ids::WIND,
+                ids::BATTERY_STATUS,
+            ],
+            _ => &[],
+        };
+        let t = self.plant.t_s;
+        let Some(streams) = self.streams.get_mut(from) else {
+            return;
+        };
+        for id in group {
+            if d.start_stop == 0 || d.req_message_rate == 0 {
+                streams.table.remove(id);
+            } else {
+                let iv = (1.0 / f64::from(d.req_message_rate)).clamp(0.001, 60.0);
+                streams.table.insert(*id, (iv, t));
+            }
+        }
     }
 
     fn param_get(&self, name: &str) -> f64 {
@@ -980,5 +1061,29 @@ impl Sitl {
             wrap_pi(w.from_rad).to_degrees()
         );
         self.say(MavSeverity::MAV_SEVERITY_INFO, &text);
+    }
+}
+
+/// The payload of a raw MAVLink 1/2 frame (empty if malformed).
+fn mav_payload(raw: &[u8]) -> &[u8] {
+    let (hdr, len) = match raw.first() {
+        Some(&mav::STX_V2) => (10usize, raw.get(1).copied().unwrap_or(0) as usize),
+        Some(&mav::STX_V1) => (6usize, raw.get(1).copied().unwrap_or(0) as usize),
+        _ => return &[],
+    };
+    raw.get(hdr..hdr + len).unwrap_or(&[])
+}
+
+/// `(sysid, compid)` of a raw frame's sender.
+fn mav_sender(raw: &[u8]) -> (u8, u8) {
+    match raw.first() {
+        Some(&mav::STX_V2) => (
+            raw.get(5).copied().unwrap_or(0),
+            raw.get(6).copied().unwrap_or(0),
+        ),
+        _ => (
+            raw.get(3).copied().unwrap_or(0),
+            raw.get(4).copied().unwrap_or(0),
+        ),
     }
 }
