@@ -27,8 +27,9 @@
 //!
 //! The problem is multimodal; [`solve_cycle`] without a warm start runs several starts (both
 //! turn senses, flat and tilted circles sized from the aircraft and the wind) in parallel and
-//! returns the best, with the spread in [`CycleSolution::starts`]. No claim of a global
-//! optimum is made.
+//! returns the best, with the spread in [`CycleSolution::starts`]. When no start converges it
+//! tries a continuation from half the wind speed, then resumes the best point found. No claim
+//! of a global optimum is made.
 
 pub mod guess;
 pub mod robust;
@@ -484,12 +485,47 @@ pub fn solve_cycle(
     for r in results {
         sols.push(r?);
     }
+    // Fallbacks when no start converged (no hand-tuning): continuation from half the wind
+    // (a weaker gradient is easier), then the remaining iterations from the best point.
+    if !sols.iter().any(|s| s.converged) && !past(sqp.deadline) {
+        let g = &starts[0];
+        let weak = problem.with_wind_scaled(0.5);
+        let tr = transcription::Transcription::new(&weak, g.turn_sign);
+        let r = sqp::solve(&tr, guess::circle(&tr, g), None, sqp)?;
+        let ws = finish(&tr, &r, "half wind");
+        if !past(sqp.deadline) {
+            let tr = transcription::Transcription::new(problem, g.turn_sign);
+            let z0 = guess::resample(&tr, &ws)?;
+            let r = sqp::solve(&tr, z0, None, sqp)?;
+            sols.push(finish(&tr, &r, &format!("{} via half wind", g.label)));
+        }
+    }
+    if !sols.iter().any(|s| s.converged) && !past(sqp.deadline) {
+        if let Some(b) = sols
+            .iter()
+            .filter(|s| s.feas_residual < 1e-3)
+            .max_by(|a, b| a.avg_net_power_w.total_cmp(&b.avg_net_power_w))
+            .cloned()
+        {
+            let tr = transcription::Transcription::new(problem, b.turn_sign);
+            if let Some(z0) = tr.pack(&b) {
+                let r = sqp::solve(&tr, z0, Some(&b.multipliers), sqp)?;
+                let mut c = finish(&tr, &r, &format!("{} continued", b.starts[0].label));
+                c.iterations += b.iterations;
+                sols.push(c);
+            }
+        }
+    }
     let reports: Vec<StartReport> = sols.iter().map(|s| s.starts[0].clone()).collect();
     let best = pick_best(sols).ok_or_else(|| OptimError::BadSettings("no start".into()))?;
     let mut best = best;
     best.starts = reports;
     best.solve_ms = t0.elapsed().as_secs_f64() * 1e3;
     Ok(best)
+}
+
+fn past(deadline: Option<Instant>) -> bool {
+    deadline.is_some_and(|d| Instant::now() >= d)
 }
 
 /// Best of several solutions: converged ones by objective, else the least infeasible.

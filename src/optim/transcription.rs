@@ -217,16 +217,12 @@ impl<'a> Transcription<'a> {
         for (i, row) in jac.iter_mut().enumerate() {
             let d = xe[i]
                 .eps
-                .clone()
                 .unwrap_generic(nalgebra::Const::<NW>, nalgebra::U1);
             for j in 0..NW {
                 row[j] = d[j];
             }
         }
-        let og = obj
-            .eps
-            .clone()
-            .unwrap_generic(nalgebra::Const::<NW>, nalgebra::U1);
+        let og = obj.eps.unwrap_generic(nalgebra::Const::<NW>, nalgebra::U1);
         StageEval {
             x_end: xe.map(|v| v.re),
             energy: e.map(|v| v.re),
@@ -253,13 +249,13 @@ impl<'a> Transcription<'a> {
         let mut hess = [[0.0; NW]; NW];
         let c = nalgebra::Const::<NW>;
         for i in 0..6 {
-            let d = xe[i].v1.clone().unwrap_generic(nalgebra::U1, c);
+            let d = xe[i].v1.unwrap_generic(nalgebra::U1, c);
             for j in 0..NW {
                 jac[i][j] = d[j];
             }
             let wgt = -y[i] / STATE_SCALE[i];
             if wgt != 0.0 {
-                let h = xe[i].v2.clone().unwrap_generic(c, c);
+                let h = xe[i].v2.unwrap_generic(c, c);
                 for r in 0..NW {
                     for q in 0..NW {
                         hess[r][q] += wgt * h[(r, q)];
@@ -267,8 +263,8 @@ impl<'a> Transcription<'a> {
                 }
             }
         }
-        let og = obj.v1.clone().unwrap_generic(nalgebra::U1, c);
-        let oh = obj.v2.clone().unwrap_generic(c, c);
+        let og = obj.v1.unwrap_generic(nalgebra::U1, c);
+        let oh = obj.v2.unwrap_generic(c, c);
         for r in 0..NW {
             for q in 0..NW {
                 hess[r][q] += oh[(r, q)];
