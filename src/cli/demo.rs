@@ -25,6 +25,9 @@ pub struct Args {
     /// Seconds of simulated flight.
     #[arg(long, default_value_t = 600.0)]
     pub duration: f64,
+    /// Companion settings file (default: the embedded params/companion/default.toml).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
     /// Output directory for the tlogs and the PNG.
     #[arg(long, default_value = "dynsoar-demo")]
     pub out: PathBuf,
@@ -47,7 +50,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let opts = Options {
         connect: format!("udpout:127.0.0.1:{}", tap.companion_port()),
         aircraft: aircraft::load_or_default(None)?,
-        config: ccfg::load_or_default(None)?,
+        config: ccfg::load_or_default(args.config.as_deref())?,
         tlog_dir: Some(args.out.clone()),
         engage: true,
         signing: None,

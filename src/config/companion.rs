@@ -144,16 +144,16 @@ pub struct PlannerFile {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TrackerFile {
-    /// `DS_KH`: pitch per metre of height error, rad/m. Range 0-1.
-    pub k_height_rad_per_m: f64,
-    /// Pitch per rad of flight-path-angle error. Range 0-5.
-    pub k_gamma: f64,
-    /// Pitch per m/s of airspeed error (nose down when slow), rad s/m. Range 0-1.
-    pub k_speed_rad_s_per_m: f64,
+    /// `DS_KH`: vertical acceleration per metre of height error, 1/s^2. Range 0-10.
+    pub k_height_per_s2: f64,
+    /// Vertical acceleration per m/s of climb-rate error, 1/s. Range 0-10.
+    pub k_climb_per_s: f64,
+    /// Look-ahead on the plan's controls (autopilot attitude lag), s. Range 0-2.
+    pub lead_s: f64,
     /// `DS_KE`: thrust per unit of specific-energy error, 1/s (T += m k e / V). Range 0-10.
     pub k_energy_per_s: f64,
-    /// Largest feedback correction of pitch, rad. Range 0-1.
-    pub max_pitch_correction_rad: f64,
+    /// Largest feedback correction of `C_L`. Range 0-2.
+    pub max_cl_correction: f64,
 }
 
 /// `[params]` table.
@@ -285,20 +285,14 @@ impl CompanionFile {
         c.range("planner.min_interval_s", p.min_interval_s, 0.0, 600.0, " s")?;
         let t = &self.tracker;
         c.range(
-            "tracker.k_height_rad_per_m",
-            t.k_height_rad_per_m,
+            "tracker.k_height_per_s2",
+            t.k_height_per_s2,
             0.0,
-            1.0,
-            " rad/m",
+            10.0,
+            " 1/s^2",
         )?;
-        c.range("tracker.k_gamma", t.k_gamma, 0.0, 5.0, "")?;
-        c.range(
-            "tracker.k_speed_rad_s_per_m",
-            t.k_speed_rad_s_per_m,
-            0.0,
-            1.0,
-            "",
-        )?;
+        c.range("tracker.k_climb_per_s", t.k_climb_per_s, 0.0, 10.0, " 1/s")?;
+        c.range("tracker.lead_s", t.lead_s, 0.0, 2.0, " s")?;
         c.range(
             "tracker.k_energy_per_s",
             t.k_energy_per_s,
@@ -307,11 +301,11 @@ impl CompanionFile {
             " 1/s",
         )?;
         c.range(
-            "tracker.max_pitch_correction_rad",
-            t.max_pitch_correction_rad,
+            "tracker.max_cl_correction",
+            t.max_cl_correction,
             0.0,
-            1.0,
-            " rad",
+            2.0,
+            "",
         )?;
         Ok(())
     }

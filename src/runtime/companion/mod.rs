@@ -698,11 +698,11 @@ impl Companion {
     fn gains(&self) -> tracker::Gains {
         let t = &self.opts.config.tracker;
         tracker::Gains {
-            k_height_rad_per_m: self.params.get("DS_KH"),
-            k_gamma: t.k_gamma,
-            k_speed_rad_s_per_m: t.k_speed_rad_s_per_m,
+            k_height_per_s2: self.params.get("DS_KH"),
+            k_climb_per_s: t.k_climb_per_s,
+            lead_s: t.lead_s,
             k_energy_per_s: self.params.get("DS_KE"),
-            max_pitch_correction_rad: t.max_pitch_correction_rad,
+            max_cl_correction: t.max_cl_correction,
         }
     }
 
@@ -717,10 +717,10 @@ impl Companion {
             return;
         };
         let from = self.wind.estimate().from_rad;
-        let predicted = self
-            .phase_s
-            .map(|p| p + (t - self.last_phase_flight_s).max(0.0));
-        let Some(ph) = tracker::phase(plan, m.yaw_rad, from, predicted) else {
+        let dt = (t - self.last_phase_flight_s).clamp(0.0, 1.0);
+        let predicted = self.phase_s.map(|p| p + dt);
+        let ph = tracker::advance_phase(plan, predicted, dt, m.yaw_rad, from);
+        let Some(ph) = ph else {
             self.disengage("heading outside the plan", t);
             return;
         };

@@ -103,9 +103,9 @@ pub const DEFS: &[ParamDef] = &[
     ParamDef {
         name: "DS_KH",
         min: 0.0,
-        max: 1.0,
+        max: 10.0,
         integer: false,
-        doc: "pitch per m of height error, rad/m",
+        doc: "vertical acceleration per m of height error, 1/s^2",
     },
     ParamDef {
         name: "DS_KE",
@@ -162,7 +162,7 @@ impl Params {
             p.replan_exponent,
             p.replan_sun_frac,
             p.replan_soc,
-            t.k_height_rad_per_m,
+            t.k_height_per_s2,
             t.k_energy_per_s,
         ];
         let mut me = Params {

@@ -28,16 +28,16 @@ use crate::physics::frames::true_heading_to_paper_rad;
 /// Feedback gains.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Gains {
-    /// Pitch per metre of height error, rad/m.
-    pub k_height_rad_per_m: f64,
-    /// Pitch per rad of flight-path-angle error.
-    pub k_gamma: f64,
-    /// Pitch per m/s of airspeed error, rad s/m.
-    pub k_speed_rad_s_per_m: f64,
+    /// Vertical acceleration per metre of height error, 1/s^2.
+    pub k_height_per_s2: f64,
+    /// Vertical acceleration per m/s of climb-rate error, 1/s.
+    pub k_climb_per_s: f64,
+    /// Look-ahead on the plan's controls, s (the autopilot's attitude lag).
+    pub lead_s: f64,
     /// Thrust per specific-energy error, 1/s.
     pub k_energy_per_s: f64,
-    /// Largest pitch correction, rad.
-    pub max_pitch_correction_rad: f64,
+    /// Largest correction of `C_L`.
+    pub max_cl_correction: f64,
 }
 
 /// The measured state the tracker needs.
@@ -89,6 +89,41 @@ pub fn phase(plan: &Plan, yaw_rad: f64, wind_from_rad: f64, near_t_s: Option<f64
     plan.phase_from_heading(psi, near_t_s)
 }
 
+/// Largest rate of the phase correction toward the heading phase, s per s: the phase runs
+/// between `1 - PHASE_SLEW` and `1 + PHASE_SLEW` times flight time.
+pub const PHASE_SLEW: f64 = 0.5;
+
+/// Advance the phase: by flight time `dt` from the predicted phase (so it moves through the
+/// plan's straight segments, where the heading says little), corrected toward the heading
+/// phase at most [`PHASE_SLEW`] `dt`; with no previous phase (joining), the heading phase.
+/// The result is wrapped into `[0, t_f)` only by the caller's cycle logic (it may exceed
+/// `t_f` by less than one step).
+pub fn advance_phase(
+    plan: &Plan,
+    predicted_s: Option<f64>,
+    dt_s: f64,
+    yaw_rad: f64,
+    wind_from_rad: f64,
+) -> Option<f64> {
+    let from_heading = phase(plan, yaw_rad, wind_from_rad, predicted_s);
+    let Some(pred) = predicted_s else {
+        return from_heading;
+    };
+    let pred = pred.rem_euclid(plan.tf_s);
+    let Some(h) = from_heading else {
+        return Some(pred);
+    };
+    // Signed shortest difference on the cycle.
+    let mut d = h - pred;
+    if d > 0.5 * plan.tf_s {
+        d -= plan.tf_s;
+    } else if d < -0.5 * plan.tf_s {
+        d += plan.tf_s;
+    }
+    let lim = PHASE_SLEW * dt_s;
+    Some((pred + d.clamp(-lim, lim)).rem_euclid(plan.tf_s))
+}
+
 /// The setpoint at phase `phase_s` for the measured state.
 pub fn setpoint(
     plan: &Plan,
@@ -98,18 +133,24 @@ pub fn setpoint(
     phase_s: f64,
     m: &Measured,
 ) -> Setpoint {
-    let (xs, u) = plan.sample(phase_s);
-    let (roll_ff, pitch_ff) = attitude_from_controls(ac, xs.gamma_rad, u.mu_rad, u.cl);
+    let (xs, _) = plan.sample(phase_s);
+    // Controls a little ahead, for the autopilot's attitude lag.
+    let (_, u) = plan.sample(phase_s + gains.lead_s);
     let e_h = xs.h_m - m.h_m;
     let e_v = xs.v_mps - m.airspeed_mps;
-    let e_g = xs.gamma_rad - m.gamma_rad();
-    let corr = (gains.k_height_rad_per_m * e_h + gains.k_gamma * e_g
-        - gains.k_speed_rad_s_per_m * e_v)
-        .clamp(
-            -gains.max_pitch_correction_rad,
-            gains.max_pitch_correction_rad,
-        );
+    let e_climb = xs.v_mps * xs.gamma_rad.sin() - m.climb_mps;
+    // PD on height as a vertical acceleration, turned into lift: dL cos(mu) = m a.
+    let a_z = gains.k_height_per_s2 * e_h + gains.k_climb_per_s * e_climb;
     let v = m.airspeed_mps.max(1.0);
+    let q_s = 0.5 * crate::physics::constants::RHO_SEA_LEVEL_KG_M3 * v * v * ac.wing_area_m2;
+    let cos_mu = u.mu_rad.cos().max(0.3);
+    let d_cl = (ac.mass_kg * a_z / (q_s * cos_mu))
+        .clamp(-gains.max_cl_correction, gains.max_cl_correction);
+    let cl = (u.cl + d_cl).clamp(0.0, ac.cl_max);
+    let roll = u.mu_rad.clamp(-ac.bank_max_rad, ac.bank_max_rad);
+    // Pitch that gives this C_L on the flight path actually flown (the relation the
+    // autopilot's attitude and the aircraft's angle of attack obey).
+    let (_, pitch) = attitude_from_controls(ac, m.gamma_rad(), roll, cl);
     let t = u.thrust_n + ac.mass_kg * gains.k_energy_per_s * (g_mps2 * e_h + v * e_v) / v;
     let thrust = if ac.thrust_max_n > 0.0 {
         (t / ac.thrust_max_n).clamp(0.0, 1.0)
@@ -117,8 +158,8 @@ pub fn setpoint(
         0.0
     };
     Setpoint {
-        roll_rad: roll_ff.clamp(-ac.bank_max_rad, ac.bank_max_rad),
-        pitch_rad: (pitch_ff + corr).clamp(-0.7, 0.7),
+        roll_rad: roll,
+        pitch_rad: pitch.clamp(-1.3, 1.3),
         thrust,
         phase_s,
         e_h_m: e_h,
@@ -151,11 +192,11 @@ mod tests {
 
     fn gains() -> Gains {
         Gains {
-            k_height_rad_per_m: 0.03,
-            k_gamma: 0.6,
-            k_speed_rad_s_per_m: 0.01,
+            k_height_per_s2: 1.0,
+            k_climb_per_s: 1.4,
+            lead_s: 0.0,
             k_energy_per_s: 0.3,
-            max_pitch_correction_rad: 0.25,
+            max_cl_correction: 0.6,
         }
     }
 
@@ -188,7 +229,7 @@ mod tests {
         };
         let sp2 = setpoint(&plan, &ac, 9.81, &gains(), ph, &low);
         assert!(sp2.thrust > sp.thrust);
-        assert!(sp2.pitch_rad > sp.pitch_rad - 0.02);
+        assert!(sp2.pitch_rad > sp.pitch_rad + 0.01);
     }
 
     #[test]
