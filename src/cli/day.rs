@@ -46,9 +46,15 @@ pub struct SweepArgs {
     /// Time step of the sweep: 1h, 30m, 3h ... (cycles at 0:00, step, 2 step, ...).
     #[arg(long, default_value = "1h")]
     pub step: String,
+    /// Explicit solar hours to optimise instead of the regular step (comma-separated).
+    #[arg(long, value_delimiter = ',', conflicts_with = "step")]
+    pub times: Vec<f64>,
     /// Multistart at every time instead of warm-starting from the neighbouring time.
     #[arg(long)]
     pub cold: bool,
+    /// Repeat a warm solve that does not converge with the multistart, keep the better.
+    #[arg(long, conflicts_with = "cold")]
+    pub cold_fallback: bool,
     /// Reuse a sweep saved by `dynsoar day --save FILE` instead of optimising.
     #[arg(long, value_name = "FILE")]
     pub from_sweep: Option<PathBuf>,
@@ -119,9 +125,23 @@ pub fn obtain_sweep(
         sc.env.site.day = d;
     }
     let step_h = parse_step_h(&a.step)?;
-    let times = times_of_day(step_h)?;
+    let times = if a.times.is_empty() {
+        times_of_day(step_h)?
+    } else {
+        let mut t = a.times.clone();
+        if t.iter()
+            .any(|h| !(h.is_finite() && (0.0..24.0).contains(h)))
+        {
+            bail!("--times must be solar hours in [0, 24)");
+        }
+        t.sort_by(f64::total_cmp);
+        t.dedup();
+        t
+    };
     let policy = if a.cold {
         WarmPolicy::Cold
+    } else if a.cold_fallback {
+        WarmPolicy::NeighbourFallback
     } else {
         WarmPolicy::Neighbour
     };

@@ -31,9 +31,11 @@ impl DaySite {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum WarmPolicy {
-    /// Multistart at the first time, then each time from its neighbour (falls back to a
-    /// multistart when the warm solve does not converge).
+    /// Multistart at the first time, then each time from its neighbour.
     Neighbour,
+    /// As `Neighbour`, but a warm solve that does not converge is repeated with the
+    /// multistart and the better of the two kept (slower, more robust).
+    NeighbourFallback,
     /// Multistart at every time.
     Cold,
 }
@@ -138,11 +140,11 @@ fn chain<S: CycleSolver>(
             with_wind,
         };
         let w = match policy {
-            WarmPolicy::Neighbour => warm.as_ref(),
+            WarmPolicy::Neighbour | WarmPolicy::NeighbourFallback => warm.as_ref(),
             WarmPolicy::Cold => None,
         };
         let (mut sum, mut next) = solver.solve(&when, w)?;
-        if w.is_some() && !sum.converged {
+        if policy == WarmPolicy::NeighbourFallback && w.is_some() && !sum.converged {
             let (cold_sum, cold_next) = solver.solve(&when, None)?;
             if cold_sum.converged || cold_sum.p_sp_w() > sum.p_sp_w() {
                 (sum, next) = (cold_sum, cold_next);
