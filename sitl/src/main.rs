@@ -89,7 +89,95 @@ struct RunArgs {
     /// Print nothing but the summary.
     #[arg(long)]
     quiet: bool,
+    /// At exit, write PNG plots `<PREFIX>-track.png`, `<PREFIX>-height.png` and
+    /// `<PREFIX>-power.png` (ground track, height and airspeed, panel/drag/battery power).
+    #[arg(long, value_name = "PREFIX")]
+    plot: Option<PathBuf>,
 }
+
+/// Samples for the plots, one per simulated 0.5 s.
+#[derive(Default)]
+struct History {
+    t: Vec<f64>,
+    north: Vec<f64>,
+    east: Vec<f64>,
+    h: Vec<f64>,
+    v: Vec<f64>,
+    panel_w: Vec<f64>,
+    drag_w: Vec<f64>,
+    battery_w: Vec<f64>,
+}
+
+impl History {
+    fn push(&mut self, p: &plant::Plant) {
+        let [n, e] = p.north_east_m();
+        self.t.push(p.t_s);
+        self.north.push(n);
+        self.east.push(e);
+        self.h.push(p.state.h_m);
+        self.v.push(p.state.v_mps);
+        self.panel_w.push(p.now.panel_w);
+        self.drag_w.push(p.now.drag_w);
+        self.battery_w.push(p.now.battery_net_w);
+    }
+
+    fn series(x: &[f64], y: &[f64], label: &str) -> dynsoar::mission::plot::Series {
+        dynsoar::mission::plot::Series::new(
+            label,
+            x.iter().copied().zip(y.iter().copied()).collect(),
+        )
+    }
+
+    fn write(&self, prefix: &Path) -> Result<Vec<PathBuf>> {
+        use dynsoar::mission::plot::lines;
+        if let Some(d) = prefix.parent() {
+            if !d.as_os_str().is_empty() {
+                std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
+            }
+        }
+        let name = |suffix: &str| {
+            let mut s = prefix.as_os_str().to_os_string();
+            s.push(format!("-{suffix}.png"));
+            PathBuf::from(s)
+        };
+        let track = name("track");
+        lines(
+            &track,
+            "Ground track",
+            "east of home (m)",
+            "north of home (m)",
+            &[Self::series(&self.east, &self.north, "track")],
+        )?;
+        let height = name("height");
+        lines(
+            &height,
+            "Height and airspeed",
+            "simulated time (s)",
+            "m, m/s",
+            &[
+                Self::series(&self.t, &self.h, "height h (m)"),
+                Self::series(&self.t, &self.v, "airspeed V (m/s)"),
+            ],
+        )?;
+        let power = name("power");
+        lines(
+            &power,
+            "Power",
+            "simulated time (s)",
+            "W",
+            &[
+                Self::series(&self.t, &self.panel_w, "panel (MPPT input)"),
+                Self::series(&self.t, &self.drag_w, "drag D V"),
+                Self::series(&self.t, &self.battery_w, "into the battery"),
+            ],
+        )?;
+        Ok(vec![track, height, power])
+    }
+}
+
+/// Largest wall-clock lag behind the `--speedup` schedule that is caught up by running
+/// steps back to back; beyond it the schedule slips (reported as `wall_slip_s`).
+const MAX_LAG: Duration = Duration::from_millis(5);
 
 /// Options of the benchmark.
 #[derive(Args, Debug, Clone)]
@@ -321,6 +409,9 @@ fn run(a: &RunArgs) -> Result<()> {
     let steps_total = a.duration.map(|d| (d / dt).round() as u64);
     let mut steps: u64 = 0;
     let mut last_report = Instant::now();
+    let mut slipped = Duration::ZERO;
+    let mut history = History::default();
+    let mut next_sample_s = 0.0;
     loop {
         if stop.load(Ordering::SeqCst) {
             break;
@@ -335,11 +426,19 @@ fn run(a: &RunArgs) -> Result<()> {
         sitl.plant.step(&cmd);
         steps += 1;
         sitl.after_step();
+        if a.plot.is_some() && sitl.plant.t_s >= next_sample_s {
+            next_sample_s += 0.5;
+            history.push(&sitl.plant);
+        }
         if a.speedup > 0.0 {
-            let due = Duration::from_secs_f64(sitl.plant.t_s / a.speedup);
+            let due = Duration::from_secs_f64(sitl.plant.t_s / a.speedup) + slipped;
             let el = wall0.elapsed();
             if due > el {
                 std::thread::sleep((due - el).min(Duration::from_millis(20)));
+            } else if el - due > MAX_LAG {
+                // Fell behind (the machine was busy): slip the schedule instead of running
+                // the backlog flat out, which would starve a companion of reaction time.
+                slipped += el - due - MAX_LAG;
             }
         }
         if !a.quiet && last_report.elapsed() > Duration::from_secs(10) {
@@ -361,7 +460,15 @@ fn run(a: &RunArgs) -> Result<()> {
     if let Some(w) = sitl.tlog.as_mut() {
         w.flush().context("flushing tlog")?;
     }
-    let s = summary(&sitl, &sc, wall0.elapsed().as_secs_f64());
+    if let Some(prefix) = &a.plot {
+        for f in history.write(prefix)? {
+            if !a.quiet {
+                eprintln!("dynsoar-sitl: wrote {}", f.display());
+            }
+        }
+    }
+    let mut s = summary(&sitl, &sc, wall0.elapsed().as_secs_f64());
+    s["wall_slip_s"] = serde_json::json!(slipped.as_secs_f64());
     let text = serde_json::to_string_pretty(&s)?;
     if let Some(p) = &a.summary_json {
         std::fs::write(p, &text).with_context(|| format!("writing {}", p.display()))?;
