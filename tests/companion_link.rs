@@ -297,3 +297,46 @@ fn no_wind_scenario_reports_that_ds_gains_nothing_and_never_steers() {
         "DS_STATE should be NoGain"
     );
 }
+
+#[test]
+fn signing_key_signs_every_outgoing_frame_and_the_session_still_works() {
+    let _g = serial();
+    let key = std::env::temp_dir().join(format!("dynsoar-key-{}", std::process::id()));
+    std::fs::write(
+        &key,
+        "00112233445566778899aabbccddeeff00112233445566778899aabbccddeeff",
+    )
+    .unwrap();
+    let mut s = Session::start(SessionOpts {
+        scenario: "paper_dusk",
+        speedup: 10.0,
+        wall_s: 30.0,
+        companion_args: vec![
+            "--signing-key".into(),
+            key.display().to_string(),
+            "--allow-unsigned".into(),
+        ],
+        tag: "signing",
+    });
+    // The companion hears the (unsigned) autopilot and answers: its rate requests arrive.
+    assert!(wait_for(&s.tap, 15.0, |ev| {
+        ev.iter().any(|e| !e.from_companion
+        && matches!(&e.msg, Some(M::COMMAND_ACK(a)) if a.command == apm::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL))
+    }));
+    std::thread::sleep(Duration::from_secs(1));
+    s.companion.interrupt();
+    let _ = s.companion.wait_output(20.0);
+    s.sitl.kill();
+    let bytes = std::fs::read(s.dir.join("sitl.tlog")).unwrap();
+    let ours: Vec<Vec<u8>> = dynsoar::runtime::tlog::read_records(&bytes)
+        .into_iter()
+        .map(|(_, f)| f)
+        .filter(|f| f.len() > 7 && f[0] == 0xFD && f[5] == 1 && f[6] == 191)
+        .collect();
+    assert!(ours.len() > 5, "no companion frames reached the autopilot");
+    assert!(
+        ours.iter().all(|f| f[2] & 1 == 1),
+        "unsigned frame from the companion"
+    );
+    let _ = std::fs::remove_file(key);
+}

@@ -19,11 +19,12 @@ pub struct Args {
     /// SITL scenario (default: the paper's dusk case, params/sitl/paper_dusk.toml).
     #[arg(long)]
     pub scenario: Option<PathBuf>,
-    /// Simulated seconds per wall second.
-    #[arg(long, default_value_t = 20.0)]
+    /// Simulated seconds per wall second (the tracking degrades above about 10x on a busy
+    /// 2-core machine).
+    #[arg(long, default_value_t = 10.0)]
     pub speedup: f64,
     /// Seconds of simulated flight.
-    #[arg(long, default_value_t = 600.0)]
+    #[arg(long, default_value_t = 400.0)]
     pub duration: f64,
     /// Companion settings file (default: the embedded params/companion/default.toml).
     #[arg(long)]
