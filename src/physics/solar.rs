@@ -109,7 +109,10 @@ mod tests {
         );
         // Sun up, wing rolled so its normal points away from the sun.
         let s = [0.0, 0.995, 0.0998];
-        let p = solar_power_w(100.0, s, 0.0f64, 0.0, 1.5);
+        let p = solar_power_w(100.0, s, std::f64::consts::FRAC_PI_2, 0.0, 1.5);
         assert_eq!(p, 0.0);
+        // Rolled the other way the panel faces the low sun.
+        let p = solar_power_w(100.0, s, std::f64::consts::FRAC_PI_2, 0.0, -1.5);
+        assert!(p > 90.0, "{p}");
     }
 }
