@@ -21,7 +21,10 @@ fn default_file_matches_the_library_defaults() {
     assert_eq!(a.thrust_max_n, ac.thrust_max_n);
     let s = f.sqp_settings();
     let d = SqpSettings::default();
-    assert_eq!((s.max_iter, s.tol_kkt, s.tol_feas), (d.max_iter, d.tol_kkt, d.tol_feas));
+    assert_eq!(
+        (s.max_iter, s.tol_kkt, s.tol_feas),
+        (d.max_iter, d.tol_kkt, d.tol_feas)
+    );
     assert!(solver::load_or_default(None).is_ok());
 }
 
