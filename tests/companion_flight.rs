@@ -128,13 +128,13 @@ fn dusk_flight_engages_holds_energy_tracks_wind_change_and_stops_on_loiter() {
     // cycle marker, against the plan's E_sp at that time.
     let at = |t: u64| {
         msgs.iter()
-            .filter_map(|(tt, sy, c, m)| match m {
+            .rev()
+            .find_map(|(tt, sy, c, m)| match m {
                 M::BATTERY_STATUS(b) if *sy == 1 && *c == 1 && b.id == 0 && *tt <= t => {
                     Some(b.energy_consumed as f64 * 100.0)
                 }
                 _ => None,
             })
-            .last()
             .unwrap()
     };
     let (t1, _) = marks[0];

@@ -278,6 +278,9 @@ pub struct Companion {
     force_replan: bool,
     next_reposition_s: f64,
     started: Instant,
+    /// Wall time (us since `started`) of the last frame the reader task received, so a
+    /// backlog in the channel is never mistaken for link loss.
+    last_rx_us: Arc<std::sync::atomic::AtomicU64>,
 }
 
 fn finite(v: f64) -> Option<f64> {
@@ -350,6 +353,7 @@ impl Companion {
             force_replan: false,
             next_reposition_s: f64::NEG_INFINITY,
             started: Instant::now(),
+            last_rx_us: Arc::new(std::sync::atomic::AtomicU64::new(0)),
             opts,
         };
         (c, warns)
@@ -800,7 +804,14 @@ impl Companion {
             .last_hb_wall
             .map(|w| now.duration_since(w).as_secs_f64() * self.clock.rate())
             .unwrap_or(0.0);
-        if self.v.link_up && since_hb > link.heartbeat_timeout_s {
+        let rx_us = self.last_rx_us.load(std::sync::atomic::Ordering::Relaxed);
+        let since_rx = (now.duration_since(self.started).as_micros() as f64 - rx_us as f64)
+            * 1e-6
+            * self.clock.rate();
+        if self.v.link_up
+            && since_hb > link.heartbeat_timeout_s
+            && since_rx > link.heartbeat_timeout_s
+        {
             self.v.link_up = false;
             self.disengage("autopilot heartbeat lost", t);
             self.state = DsState::NoLink;
@@ -1297,10 +1308,17 @@ pub async fn run(
     };
     let (tx, mut rx) = tokio::sync::mpsc::channel::<Incoming>(4096);
     let reader_conn = conn.clone();
+    let (mut core, warns) = Companion::new(opts.clone());
+    let last_rx = core.last_rx_us.clone();
+    let t_start = core.started;
     let reader = tokio::spawn(async move {
         loop {
             match reader_conn.recv_raw().await {
                 Ok(raw) => {
+                    last_rx.store(
+                        t_start.elapsed().as_micros() as u64,
+                        std::sync::atomic::Ordering::Relaxed,
+                    );
                     let bytes = raw_bytes(&raw);
                     let header = MavHeader {
                         system_id: raw.system_id() as _,
@@ -1336,7 +1354,6 @@ pub async fn run(
             }
         }
     });
-    let (mut core, warns) = Companion::new(opts.clone());
     for w in warns {
         tracing::warn!("{w}");
         eprintln!("warning: {w}");
