@@ -62,6 +62,59 @@ pub struct WindFile {
     pub h_floor_m: f64,
 }
 
+impl WindFile {
+    /// Check the wind keys (named `wind.*`) against their ranges and the model's required keys.
+    pub fn validate(&self, c: &Checker) -> Result<(), ConfigError> {
+        let w = self;
+        c.range("wind.v_ref_mps", w.v_ref_mps, 0.0, 40.0, " m/s")?;
+        c.range("wind.h_ref_m", w.h_ref_m, 0.5, 500.0, " m")?;
+        c.range("wind.from_deg", w.from_deg, -360.0, 360.0, " deg")?;
+        c.range("wind.h_floor_m", w.h_floor_m, 0.01, 10.0, " m")?;
+        match w.model {
+            WindModel::PowerLaw => {
+                let p = w.exponent.ok_or_else(|| {
+                    c.invalid("wind.exponent", "required for model = \"power_law\"")
+                })?;
+                c.range("wind.exponent", p, 0.01, 2.0, "")?;
+            }
+            WindModel::Log => {
+                let z0 = w
+                    .roughness_m
+                    .ok_or_else(|| c.invalid("wind.roughness_m", "required for model = \"log\""))?;
+                c.range("wind.roughness_m", z0, 1e-4, 2.0, " m")?;
+                if z0 >= w.h_floor_m {
+                    return Err(c.invalid("wind.h_floor_m", "must be above wind.roughness_m"));
+                }
+            }
+            WindModel::Calm => {}
+        }
+        Ok(())
+    }
+
+    /// The wind field in model form (eq. 1 or the log law).
+    pub fn field(&self) -> WindField {
+        let w = self;
+        let profile = match w.model {
+            WindModel::PowerLaw => WindProfile::PowerLaw {
+                v_ref_mps: w.v_ref_mps,
+                h_ref_m: w.h_ref_m,
+                exponent: w.exponent.unwrap_or(0.25),
+            },
+            WindModel::Log => WindProfile::Log {
+                v_ref_mps: w.v_ref_mps,
+                h_ref_m: w.h_ref_m,
+                roughness_m: w.roughness_m.unwrap_or(0.03),
+            },
+            WindModel::Calm => WindProfile::Calm,
+        };
+        WindField {
+            profile,
+            from_rad: w.from_deg.to_radians(),
+            h_floor_m: w.h_floor_m,
+        }
+    }
+}
+
 fn default_h_ref() -> f64 {
     20.0
 }
@@ -126,29 +179,7 @@ impl EnvironmentFile {
     /// Check every value against its range and the model's required keys.
     pub fn validate(&self, path: &Path) -> Result<(), ConfigError> {
         let c = Checker::new(path);
-        let w = &self.wind;
-        c.range("wind.v_ref_mps", w.v_ref_mps, 0.0, 40.0, " m/s")?;
-        c.range("wind.h_ref_m", w.h_ref_m, 0.5, 500.0, " m")?;
-        c.range("wind.from_deg", w.from_deg, -360.0, 360.0, " deg")?;
-        c.range("wind.h_floor_m", w.h_floor_m, 0.01, 10.0, " m")?;
-        match w.model {
-            WindModel::PowerLaw => {
-                let p = w.exponent.ok_or_else(|| {
-                    c.invalid("wind.exponent", "required for model = \"power_law\"")
-                })?;
-                c.range("wind.exponent", p, 0.01, 2.0, "")?;
-            }
-            WindModel::Log => {
-                let z0 = w
-                    .roughness_m
-                    .ok_or_else(|| c.invalid("wind.roughness_m", "required for model = \"log\""))?;
-                c.range("wind.roughness_m", z0, 1e-4, 2.0, " m")?;
-                if z0 >= w.h_floor_m {
-                    return Err(c.invalid("wind.h_floor_m", "must be above wind.roughness_m"));
-                }
-            }
-            WindModel::Calm => {}
-        }
+        self.wind.validate(&c)?;
         c.range("air.rho_kg_m3", self.air.rho_kg_m3, 0.1, 1.5, " kg/m^3")?;
         c.range("air.g_mps2", self.air.g_mps2, 9.0, 10.5, " m/s^2")?;
         let s = &self.site;
@@ -170,25 +201,7 @@ impl EnvironmentFile {
 
     /// The wind field in model form.
     pub fn wind_field(&self) -> WindField {
-        let w = &self.wind;
-        let profile = match w.model {
-            WindModel::PowerLaw => WindProfile::PowerLaw {
-                v_ref_mps: w.v_ref_mps,
-                h_ref_m: w.h_ref_m,
-                exponent: w.exponent.unwrap_or(0.25),
-            },
-            WindModel::Log => WindProfile::Log {
-                v_ref_mps: w.v_ref_mps,
-                h_ref_m: w.h_ref_m,
-                roughness_m: w.roughness_m.unwrap_or(0.03),
-            },
-            WindModel::Calm => WindProfile::Calm,
-        };
-        WindField {
-            profile,
-            from_rad: w.from_deg.to_radians(),
-            h_floor_m: w.h_floor_m,
-        }
+        self.wind.field()
     }
 }
 

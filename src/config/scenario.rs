@@ -17,7 +17,7 @@
 use super::{read_toml, Checker, ConfigError};
 use crate::config::aircraft::{self, AircraftFile};
 use crate::config::environment::{WindFile, WindModel};
-use crate::physics::wind::{WindField, WindProfile};
+use crate::physics::wind::WindField;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -108,6 +108,22 @@ pub struct ScenarioWind {
     /// Optional gusts along the wind.
     #[serde(default)]
     pub gusts: Option<GustFile>,
+}
+
+impl ScenarioWind {
+    /// The profile keys as an environment `[wind]` table (everything but the gusts), so both
+    /// files share one validation and one conversion.
+    pub fn as_wind_file(&self) -> WindFile {
+        WindFile {
+            model: self.model,
+            v_ref_mps: self.v_ref_mps,
+            h_ref_m: self.h_ref_m,
+            exponent: self.exponent,
+            roughness_m: self.roughness_m,
+            from_deg: self.from_deg,
+            h_floor_m: self.h_floor_m,
+        }
+    }
 }
 
 fn default_h_ref() -> f64 {
@@ -426,29 +442,8 @@ impl ScenarioFile {
         c.range("home.lat_deg", self.home.lat_deg, -85.0, 85.0, " deg")?;
         c.range("home.lon_deg", self.home.lon_deg, -180.0, 180.0, " deg")?;
         c.range("home.alt_msl_m", self.home.alt_msl_m, -500.0, 9000.0, " m")?;
+        self.wind.as_wind_file().validate(&c)?;
         let w = &self.wind;
-        c.range("wind.v_ref_mps", w.v_ref_mps, 0.0, 40.0, " m/s")?;
-        c.range("wind.h_ref_m", w.h_ref_m, 0.5, 500.0, " m")?;
-        c.range("wind.from_deg", w.from_deg, -360.0, 360.0, " deg")?;
-        c.range("wind.h_floor_m", w.h_floor_m, 0.01, 10.0, " m")?;
-        match w.model {
-            WindModel::PowerLaw => {
-                let p = w.exponent.ok_or_else(|| {
-                    c.invalid("wind.exponent", "required for model = \"power_law\"")
-                })?;
-                c.range("wind.exponent", p, 0.01, 2.0, "")?;
-            }
-            WindModel::Log => {
-                let z0 = w
-                    .roughness_m
-                    .ok_or_else(|| c.invalid("wind.roughness_m", "required for model = \"log\""))?;
-                c.range("wind.roughness_m", z0, 1e-4, 2.0, " m")?;
-                if z0 >= w.h_floor_m {
-                    return Err(c.invalid("wind.h_floor_m", "must be above wind.roughness_m"));
-                }
-            }
-            WindModel::Calm => {}
-        }
         if let Some(g) = &w.gusts {
             c.range("wind.gusts.sigma_mps", g.sigma_mps, 0.0, 10.0, " m/s")?;
             c.range("wind.gusts.tau_s", g.tau_s, 0.1, 600.0, " s")?;
@@ -548,34 +543,7 @@ impl ScenarioFile {
 
     /// The wind field of eq. 1 (without gusts).
     pub fn wind_field(&self) -> WindField {
-        let w = &self.wind;
-        let as_env = WindFile {
-            model: w.model,
-            v_ref_mps: w.v_ref_mps,
-            h_ref_m: w.h_ref_m,
-            exponent: w.exponent,
-            roughness_m: w.roughness_m,
-            from_deg: w.from_deg,
-            h_floor_m: w.h_floor_m,
-        };
-        let profile = match as_env.model {
-            WindModel::PowerLaw => WindProfile::PowerLaw {
-                v_ref_mps: as_env.v_ref_mps,
-                h_ref_m: as_env.h_ref_m,
-                exponent: as_env.exponent.unwrap_or(0.25),
-            },
-            WindModel::Log => WindProfile::Log {
-                v_ref_mps: as_env.v_ref_mps,
-                h_ref_m: as_env.h_ref_m,
-                roughness_m: as_env.roughness_m.unwrap_or(0.03),
-            },
-            WindModel::Calm => WindProfile::Calm,
-        };
-        WindField {
-            profile,
-            from_rad: as_env.from_deg.to_radians(),
-            h_floor_m: as_env.h_floor_m,
-        }
+        self.wind.as_wind_file().field()
     }
 
     /// Where the aircraft file is: `aircraft` as a path relative to the scenario file if it
