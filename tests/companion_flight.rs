@@ -6,6 +6,7 @@
 //! HEARTBEAT that shows it.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
+mod common;
 mod companion_common;
 
 use companion_common::*;
@@ -29,6 +30,24 @@ fn count_cycles(tap: &dynsoar::runtime::companion::tap::Tap) -> f64 {
         })
         .fold(0.0, f64::max)
 }
+
+const ENGAGED_TLOG_PY: &str = r#"
+import sys
+from pymavlink import mavutil
+m = mavutil.mavlink_connection(sys.argv[1])
+found = {}
+while True:
+    x = m.recv_match()
+    if x is None: break
+    if x.get_srcComponent() == 191:
+        found[x.get_type()] = found.get(x.get_type(), 0) + 1
+print(found)
+assert found.get('HEARTBEAT', 0) > 0
+assert found.get('NAMED_VALUE_FLOAT', 0) > 0
+# At 25 Hz for the engaged part of the flight: thousands, not a stray few.
+assert found.get('SET_ATTITUDE_TARGET', 0) > 500, found.get('SET_ATTITUDE_TARGET', 0)
+print('OK')
+"#;
 
 #[test]
 fn dusk_flight_engages_holds_energy_tracks_wind_change_and_stops_on_loiter() {
@@ -98,6 +117,22 @@ fn dusk_flight_engages_holds_energy_tracks_wind_change_and_stops_on_loiter() {
     s.sitl.kill();
     let msgs = tlog_messages(&s.companion_tlog());
     let texts = statustexts(&msgs);
+
+    // pymavlink (the real package) reads the tlog of this engaged session and finds the
+    // companion's HEARTBEAT, NAMED_VALUE_FLOAT and SET_ATTITUDE_TARGET (component 191).
+    let py = common::python_with_pymavlink();
+    let out = std::process::Command::new(&py)
+        .arg("-c")
+        .arg(ENGAGED_TLOG_PY)
+        .arg(s.companion_tlog())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "pymavlink could not read the engaged tlog:\n{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(
         converged,
         "estimator did not converge to the new wind: {texts:?}"
