@@ -31,24 +31,6 @@ fn count_cycles(tap: &dynsoar::runtime::companion::tap::Tap) -> f64 {
         .fold(0.0, f64::max)
 }
 
-const ENGAGED_TLOG_PY: &str = r#"
-import sys
-from pymavlink import mavutil
-m = mavutil.mavlink_connection(sys.argv[1])
-found = {}
-while True:
-    x = m.recv_match()
-    if x is None: break
-    if x.get_srcComponent() == 191:
-        found[x.get_type()] = found.get(x.get_type(), 0) + 1
-print(found)
-assert found.get('HEARTBEAT', 0) > 0
-assert found.get('NAMED_VALUE_FLOAT', 0) > 0
-# At 25 Hz for the engaged part of the flight: thousands, not a stray few.
-assert found.get('SET_ATTITUDE_TARGET', 0) > 500, found.get('SET_ATTITUDE_TARGET', 0)
-print('OK')
-"#;
-
 #[test]
 fn dusk_flight_engages_holds_energy_tracks_wind_change_and_stops_on_loiter() {
     let _g = serial();
@@ -123,8 +105,10 @@ fn dusk_flight_engages_holds_energy_tracks_wind_change_and_stops_on_loiter() {
     let py = common::python_with_pymavlink();
     let out = std::process::Command::new(&py)
         .arg("-c")
-        .arg(ENGAGED_TLOG_PY)
+        .arg(TLOG_COUNT_PY)
         .arg(s.companion_tlog())
+        // At 25 Hz over the engaged part of the flight: thousands of setpoints, not a few.
+        .arg("HEARTBEAT,NAMED_VALUE_FLOAT,SET_ATTITUDE_TARGET:500")
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);

@@ -71,22 +71,6 @@ assert 'DS_STATE' in seen
 print('OK')
 "#;
 
-const TLOG_PY: &str = r#"
-import sys
-from pymavlink import mavutil
-m = mavutil.mavlink_connection(sys.argv[1])
-found = {}
-while True:
-    x = m.recv_match()
-    if x is None: break
-    if x.get_srcComponent() == 191:
-        found[x.get_type()] = found.get(x.get_type(), 0) + 1
-print(found)
-for t in sys.argv[2].split(','):
-    assert found.get(t, 0) > 0, t
-print('OK')
-"#;
-
 #[test]
 fn identity_rates_and_parameters_over_the_link_and_tlog_in_pymavlink() {
     let _g = serial();
@@ -166,7 +150,7 @@ fn identity_rates_and_parameters_over_the_link_and_tlog_in_pymavlink() {
     let tlog = s.companion_tlog();
     let out = std::process::Command::new(&py)
         .arg("-c")
-        .arg(TLOG_PY)
+        .arg(TLOG_COUNT_PY)
         .arg(&tlog)
         .arg("HEARTBEAT,NAMED_VALUE_FLOAT,STATUSTEXT,PARAM_VALUE,COMMAND_LONG")
         .output()

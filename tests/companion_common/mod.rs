@@ -10,6 +10,26 @@ use std::process::{Child, Command, Stdio};
 use std::sync::{Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
+/// pymavlink (the real package) opens a tlog (`argv[1]`) and counts the messages of
+/// component 191 by type; `argv[2]` lists `TYPE` or `TYPE:MIN` entries that must appear at
+/// least once, or at least `MIN` times.
+pub const TLOG_COUNT_PY: &str = r#"
+import sys
+from pymavlink import mavutil
+m = mavutil.mavlink_connection(sys.argv[1])
+found = {}
+while True:
+    x = m.recv_match()
+    if x is None: break
+    if x.get_srcComponent() == 191:
+        found[x.get_type()] = found.get(x.get_type(), 0) + 1
+print(found)
+for item in sys.argv[2].split(','):
+    name, _, least = item.partition(':')
+    assert found.get(name, 0) >= int(least or 1), (name, found.get(name, 0))
+print('OK')
+"#;
+
 /// One session at a time: the machine has 2 cores and timing matters.
 pub fn serial() -> MutexGuard<'static, ()> {
     static M: Mutex<()> = Mutex::new(());
