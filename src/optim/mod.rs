@@ -345,21 +345,8 @@ impl CycleSolution {
     /// eq. 7 flow from the node under the interval's control (the transcription's model).
     pub fn sample_with(&self, problem: &CycleProblem, t_s: f64) -> (State<f64>, Control<f64>) {
         let m = self.controls.len();
-        if m == 0 || !(self.tf_s > 0.0) || !t_s.is_finite() {
-            let x = self.states.first().copied().unwrap_or(State {
-                v_mps: 0.0,
-                psi_rad: 0.0,
-                gamma_rad: 0.0,
-                h_m: 0.0,
-                x_m: 0.0,
-                y_m: 0.0,
-            });
-            let u = self.controls.first().copied().unwrap_or(Control {
-                mu_rad: 0.0,
-                cl: 0.0,
-                thrust_n: 0.0,
-            });
-            return (x, u);
+        if !self.is_sampleable(t_s) {
+            return self.first_node();
         }
         let cycles = (t_s / self.tf_s).floor();
         let tau = t_s - cycles * self.tf_s;
@@ -376,25 +363,38 @@ impl CycleSolution {
         (x, u)
     }
 
+    /// True when the trajectory has `M >= 1` intervals, `M + 1` nodes and `t_f > 0`, and `t`
+    /// is finite: what [`Self::sample`] and [`Self::sample_with`] need to index safely.
+    fn is_sampleable(&self, t_s: f64) -> bool {
+        let m = self.controls.len();
+        m > 0 && self.states.len() == m + 1 && self.tf_s > 0.0 && t_s.is_finite()
+    }
+
+    /// The first node's state and control (zeros for an empty solution): the safe answer of
+    /// the samplers for a degenerate solution or time.
+    fn first_node(&self) -> (State<f64>, Control<f64>) {
+        let x = self.states.first().copied().unwrap_or(State {
+            v_mps: 0.0,
+            psi_rad: 0.0,
+            gamma_rad: 0.0,
+            h_m: 0.0,
+            x_m: 0.0,
+            y_m: 0.0,
+        });
+        let u = self.controls.first().copied().unwrap_or(Control {
+            mu_rad: 0.0,
+            cl: 0.0,
+            thrust_n: 0.0,
+        });
+        (x, u)
+    }
+
     /// State and control at time `t` (s) by linear interpolation of the node states (no model
     /// needed), wrapping `t` modulo `t_f`, psi unwrapped continuously.
     pub fn sample(&self, t_s: f64) -> (State<f64>, Control<f64>) {
         let m = self.controls.len();
-        if m == 0 || self.states.len() != m + 1 || !(self.tf_s > 0.0) || !t_s.is_finite() {
-            let x = self.states.first().copied().unwrap_or(State {
-                v_mps: 0.0,
-                psi_rad: 0.0,
-                gamma_rad: 0.0,
-                h_m: 0.0,
-                x_m: 0.0,
-                y_m: 0.0,
-            });
-            let u = self.controls.first().copied().unwrap_or(Control {
-                mu_rad: 0.0,
-                cl: 0.0,
-                thrust_n: 0.0,
-            });
-            return (x, u);
+        if !self.is_sampleable(t_s) {
+            return self.first_node();
         }
         let cycles = (t_s / self.tf_s).floor();
         let tau = t_s - cycles * self.tf_s;
