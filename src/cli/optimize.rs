@@ -478,17 +478,28 @@ fn plot(path: &std::path::Path, p: &CycleProblem, s: &CycleSolution) -> anyhow::
             }
         }
     }
-    // (b) states (Fig. 15).
+    // (b) states (Fig. 15), on an axis that holds every plotted value (gamma can pass 40 deg).
     {
+        let (state_lo, state_hi) = s.states.iter().fold((-10.0f64, 30.0f64), |(lo, hi), x| {
+            let vals = [
+                x.v_mps,
+                x.psi_rad.to_degrees() / 10.0,
+                x.gamma_rad.to_degrees(),
+                x.h_m,
+            ];
+            vals.iter()
+                .filter(|v| v.is_finite())
+                .fold((lo, hi), |(l, h), v| (l.min(*v - 2.0), h.max(*v + 2.0)))
+        });
         let mut chart = ChartBuilder::on(&areas[1])
             .caption(
-                "States: V (m/s), psi, gamma (deg/10), h (m)",
+                "States: V (m/s), psi (deg/10), gamma (deg), h (m)",
                 ("sans-serif", 22),
             )
             .margin(10)
             .x_label_area_size(40)
             .y_label_area_size(50)
-            .build_cartesian_2d(0.0..s.tf_s, -40.0..40.0)
+            .build_cartesian_2d(0.0..s.tf_s, state_lo..state_hi)
             .map_err(|e| err(&e))?;
         chart
             .configure_mesh()
