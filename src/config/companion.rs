@@ -154,6 +154,40 @@ pub struct TrackerFile {
     pub k_energy_per_s: f64,
     /// Largest feedback correction of `C_L`. Range 0-2.
     pub max_cl_correction: f64,
+    /// The autopilot's roll/pitch time constant (first-order response), s: the pitch is
+    /// led by this much along the commanded flight path. Range 0-2.
+    #[serde(default = "default_attitude_tau")]
+    pub attitude_tau_s: f64,
+    /// Turn-rate feedback per rad of heading error, 1/s. Range 0-10.
+    #[serde(default = "default_k_heading")]
+    pub k_heading_per_s: f64,
+    /// Largest phase correction toward the heading phase, s per s of flight. Range 0-1.
+    #[serde(default = "default_phase_slew")]
+    pub phase_slew: f64,
+    /// Below this demanded `C_L` the lift direction is weak and the roll blends toward the
+    /// plan's bank (which the plan chose for the sun). Range 0.01-2.
+    #[serde(default = "default_free_roll_cl")]
+    pub free_roll_cl: f64,
+    /// Half-width of the window the plan's turn and pitch-up rates are averaged over, s.
+    /// Range 0.01-2.
+    #[serde(default = "default_rate_window")]
+    pub rate_window_s: f64,
+}
+
+fn default_attitude_tau() -> f64 {
+    0.25
+}
+fn default_k_heading() -> f64 {
+    0.3
+}
+fn default_phase_slew() -> f64 {
+    0.05
+}
+fn default_free_roll_cl() -> f64 {
+    1.0
+}
+fn default_rate_window() -> f64 {
+    0.12
 }
 
 /// `[params]` table.
@@ -307,6 +341,17 @@ impl CompanionFile {
             2.0,
             "",
         )?;
+        c.range("tracker.attitude_tau_s", t.attitude_tau_s, 0.0, 2.0, " s")?;
+        c.range(
+            "tracker.k_heading_per_s",
+            t.k_heading_per_s,
+            0.0,
+            10.0,
+            " 1/s",
+        )?;
+        c.range("tracker.phase_slew", t.phase_slew, 0.0, 1.0, "")?;
+        c.range("tracker.free_roll_cl", t.free_roll_cl, 0.01, 2.0, "")?;
+        c.range("tracker.rate_window_s", t.rate_window_s, 0.01, 2.0, " s")?;
         Ok(())
     }
 }

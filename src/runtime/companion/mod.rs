@@ -696,6 +696,7 @@ impl Companion {
             yaw_rad: self.v.yaw_rad?,
             h_m: self.v.h_m?,
             climb_mps: self.v.climb_mps,
+            roll_rad: self.v.roll_rad,
         })
     }
 
@@ -707,6 +708,11 @@ impl Companion {
             lead_s: t.lead_s,
             k_energy_per_s: self.params.get("DS_KE"),
             max_cl_correction: t.max_cl_correction,
+            attitude_tau_s: t.attitude_tau_s,
+            k_heading_per_s: t.k_heading_per_s,
+            phase_slew: t.phase_slew,
+            free_roll_cl: t.free_roll_cl,
+            rate_window_s: t.rate_window_s,
         }
     }
 
@@ -723,7 +729,8 @@ impl Companion {
         let from = self.wind.estimate().from_rad;
         let dt = (t - self.last_phase_flight_s).clamp(0.0, 1.0);
         let predicted = self.phase_s.map(|p| p + dt);
-        let ph = tracker::advance_phase(plan, predicted, dt, m.yaw_rad, from);
+        let slew = self.opts.config.tracker.phase_slew;
+        let ph = tracker::advance_phase(plan, predicted, dt, m.yaw_rad, from, slew);
         let Some(ph) = ph else {
             self.disengage("heading outside the plan", t);
             return;
@@ -749,7 +756,15 @@ impl Companion {
         }
         let gains = self.gains();
         let ac = self.opts.aircraft.aircraft();
-        let sp = tracker::setpoint(plan, &ac, crate::physics::constants::G_MPS2, &gains, ph, &m);
+        let sp = tracker::setpoint(
+            plan,
+            &ac,
+            crate::physics::constants::G_MPS2,
+            &gains,
+            ph,
+            from,
+            &m,
+        );
         self.phase_s = Some(ph);
         self.last_phase_flight_s = t;
         self.last_sp = Some(sp);

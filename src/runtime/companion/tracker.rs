@@ -6,24 +6,47 @@
 //! [`crate::physics::frames::true_heading_to_paper_rad`]). Joining at the nearest point and
 //! staying in phase despite speed errors both follow from this.
 //!
-//! **Feed-forward.** The plan's controls at that phase: roll = `mu` (positive `mu` turns
-//! toward increasing `psi`, which is clockwise from above, a right bank), pitch from
-//! [`crate::physics::attitude::attitude_from_controls`] with the planned `gamma`, and
-//! throttle = `T / T_max`.
+//! **Why not the plan's controls.** The optimiser's `(mu, C_L)` are piecewise constant and
+//! often switch every interval between a zero-lift arc banked toward the sun and a pull-up
+//! with wings level (the bank is free while `C_L = 0`). An autopilot whose roll and pitch
+//! follow their commands with a first-order lag (`tau` about 0.25 s, about one interval)
+//! cannot fly those switches: the lift comes out at the wrong bank, the aircraft turns where
+//! the plan does not, and the loop it flies collects much less sun. So the tracker flies the
+//! plan's *flight path* instead.
 //!
-//! **Feedback.** Height error `e_h = h_plan - h`, flight-path-angle error `e_gamma` and
-//! airspeed error `e_V = V_plan - V`:
+//! **Lift vector.** From eq. 7, the lift that gives the pitch-up rate `gamma_dot_c` and the
+//! turn rate `psi_dot_c` at the measured state is
 //!
-//! $$ \theta = \theta_{ff} + k_h e_h + k_\gamma e_\gamma - k_V e_V $$
+//! $$ L\cos\mu = m (V \dot\gamma_c - \dot V_w \sin\gamma \sin\psi + g \cos\gamma) $$
+//! $$ L\sin\mu = m (V \cos\gamma\, \dot\psi_c + \dot V_w \cos\psi) $$
+//!
+//! with `dV_w/dt = dV_w/dh V sin(gamma)` from the plan's wind profile, and
+//!
+//! $$ \dot\gamma_c = \overline{\dot\gamma}_{plan} + (k_h e_h + k_{climb} e_{\dot h}) / V, \qquad
+//!    \dot\psi_c = \overline{\dot\psi}_{plan} + k_\psi e_\psi $$
+//!
+//! (plan rates averaged over `+- rate_window_s`; `e_h = h_plan - h`, `e_hdot` the climb-rate
+//! error, `e_psi` the heading error; the height feedback's share of `C_L` is limited to
+//! `max_cl_correction`).
+//!
+//! **Roll, pitch, thrust.** The roll command is the lift direction `mu`; when the demanded
+//! `C_L` is small (below `free_roll_cl`) it blends toward the plan's bank `lead_s` ahead
+//! (the bank the plan chose for the sun). `C_L` is the lift projected on the bank the
+//! aircraft actually has (the measured roll), and the pitch is the one that gives that
+//! `C_L` ([`crate::physics::attitude::attitude_from_controls`]) on the flight path
+//! `tau` ahead (`gamma + tau gamma_dot_c`, which inverts the autopilot's lag for a ramp).
+//! Throttle is the plan's `T / T_max` plus the specific-energy feedback
+//!
 //! $$ T = T_{plan} + m\, k_E\, (g e_h + V e_V) / V $$
 //!
-//! (pitch moves energy between height and speed, thrust corrects the total specific energy),
-//! with the pitch correction and the throttle clamped.
+//! **Phase.** The phase runs with flight time and is corrected toward the heading phase at
+//! most `phase_slew` s per s, so it stays locked to the loop without following every
+//! heading wobble.
 
 use super::plan::Plan;
 use crate::physics::attitude::attitude_from_controls;
 use crate::physics::dynamics::Aircraft;
-use crate::physics::frames::true_heading_to_paper_rad;
+use crate::physics::frames::{true_heading_to_paper_rad, wrap_pi};
 
 /// Feedback gains.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -36,8 +59,36 @@ pub struct Gains {
     pub lead_s: f64,
     /// Thrust per specific-energy error, 1/s.
     pub k_energy_per_s: f64,
-    /// Largest correction of `C_L`.
+    /// Largest correction of `C_L` by the height feedback.
     pub max_cl_correction: f64,
+    /// The autopilot's attitude time constant, s.
+    pub attitude_tau_s: f64,
+    /// Turn-rate feedback per rad of heading error, 1/s.
+    pub k_heading_per_s: f64,
+    /// Largest phase correction toward the heading phase, s per s.
+    pub phase_slew: f64,
+    /// Demanded `C_L` below which the roll blends toward the plan's bank.
+    pub free_roll_cl: f64,
+    /// Half-width of the window the plan's rates are averaged over, s.
+    pub rate_window_s: f64,
+}
+
+impl Gains {
+    /// The gains of the shipped settings (`params/companion/default.toml`).
+    pub fn default_settings() -> Gains {
+        Gains {
+            k_height_per_s2: 2.0,
+            k_climb_per_s: 1.0,
+            lead_s: 0.25,
+            k_energy_per_s: 0.3,
+            max_cl_correction: 0.6,
+            attitude_tau_s: 0.25,
+            k_heading_per_s: 0.3,
+            phase_slew: 0.05,
+            free_roll_cl: 1.0,
+            rate_window_s: 0.12,
+        }
+    }
 }
 
 /// The measured state the tracker needs.
@@ -51,6 +102,8 @@ pub struct Measured {
     pub h_m: f64,
     /// Climb rate, m/s (up positive).
     pub climb_mps: f64,
+    /// Roll, rad (positive right wing down), as the autopilot reports it.
+    pub roll_rad: f64,
 }
 
 impl Measured {
@@ -89,13 +142,10 @@ pub fn phase(plan: &Plan, yaw_rad: f64, wind_from_rad: f64, near_t_s: Option<f64
     plan.phase_from_heading(psi, near_t_s)
 }
 
-/// Largest rate of the phase correction toward the heading phase, s per s: the phase runs
-/// between `1 - PHASE_SLEW` and `1 + PHASE_SLEW` times flight time.
-pub const PHASE_SLEW: f64 = 0.5;
-
 /// Advance the phase: by flight time `dt` from the predicted phase (so it moves through the
 /// plan's straight segments, where the heading says little), corrected toward the heading
-/// phase at most [`PHASE_SLEW`] `dt`; with no previous phase (joining), the heading phase.
+/// phase at most `slew dt` (the phase runs between `1 - slew` and `1 + slew` times flight
+/// time); with no previous phase (joining), the heading phase.
 /// The result is wrapped into `[0, t_f)` only by the caller's cycle logic (it may exceed
 /// `t_f` by less than one step).
 pub fn advance_phase(
@@ -104,6 +154,7 @@ pub fn advance_phase(
     dt_s: f64,
     yaw_rad: f64,
     wind_from_rad: f64,
+    slew: f64,
 ) -> Option<f64> {
     let from_heading = phase(plan, yaw_rad, wind_from_rad, predicted_s);
     let Some(pred) = predicted_s else {
@@ -120,47 +171,87 @@ pub fn advance_phase(
     } else if d < -0.5 * plan.tf_s {
         d += plan.tf_s;
     }
-    let lim = PHASE_SLEW * dt_s;
+    let lim = slew.max(0.0) * dt_s;
     Some((pred + d.clamp(-lim, lim)).rem_euclid(plan.tf_s))
 }
 
-/// The setpoint at phase `phase_s` for the measured state.
+/// The plan's mean `(gamma_dot, psi_dot)` over `phase +- w`, rad/s.
+pub fn plan_rates(plan: &Plan, phase_s: f64, w_s: f64) -> (f64, f64) {
+    let w = w_s.clamp(1e-3, 0.25 * plan.tf_s);
+    let (a, _) = plan.sample(phase_s - w);
+    let (b, _) = plan.sample(phase_s + w);
+    (
+        (b.gamma_rad - a.gamma_rad) / (2.0 * w),
+        wrap_pi(b.psi_rad - a.psi_rad) / (2.0 * w),
+    )
+}
+
+/// The setpoint at phase `phase_s` for the measured state, with the wind FROM direction
+/// the heading is rotated by (see the module doc).
 pub fn setpoint(
     plan: &Plan,
     ac: &Aircraft,
     g_mps2: f64,
     gains: &Gains,
     phase_s: f64,
+    wind_from_rad: f64,
     m: &Measured,
 ) -> Setpoint {
-    let (xs, _) = plan.sample(phase_s);
-    // Controls a little ahead, for the autopilot's attitude lag.
-    let (_, u) = plan.sample(phase_s + gains.lead_s);
+    let (xs, u) = plan.sample(phase_s);
+    // The plan's bank a little ahead, for the autopilot's attitude lag.
+    let (_, u_lead) = plan.sample(phase_s + gains.lead_s);
+    let (gd_plan, pd_plan) = plan_rates(plan, phase_s, gains.rate_window_s);
+    let v = m.airspeed_mps.max(1.0);
+    let gamma = m.gamma_rad();
+    let psi = true_heading_to_paper_rad(m.yaw_rad, wind_from_rad);
     let e_h = xs.h_m - m.h_m;
     let e_v = xs.v_mps - m.airspeed_mps;
     let e_climb = xs.v_mps * xs.gamma_rad.sin() - m.climb_mps;
-    // PD on height as a vertical acceleration, turned into lift: dL cos(mu) = m a.
-    let a_z = gains.k_height_per_s2 * e_h + gains.k_climb_per_s * e_climb;
-    let v = m.airspeed_mps.max(1.0);
+    let e_psi = wrap_pi(xs.psi_rad - psi);
     let q_s = 0.5 * crate::physics::constants::RHO_SEA_LEVEL_KG_M3 * v * v * ac.wing_area_m2;
-    let cos_mu = u.mu_rad.cos().max(0.3);
-    let d_cl = (ac.mass_kg * a_z / (q_s * cos_mu))
-        .clamp(-gains.max_cl_correction, gains.max_cl_correction);
-    let cl = (u.cl + d_cl).clamp(0.0, ac.cl_max);
-    let roll = u.mu_rad.clamp(-ac.bank_max_rad, ac.bank_max_rad);
-    // Pitch that gives this C_L on the flight path actually flown (the relation the
-    // autopilot's attitude and the aircraft's angle of attack obey).
-    let (_, pitch) = attitude_from_controls(ac, m.gamma_rad(), roll, cl);
-    let t = u.thrust_n + ac.mass_kg * gains.k_energy_per_s * (g_mps2 * e_h + v * e_v) / v;
+    let mass = ac.mass_kg;
+    // Height PD as a vertical acceleration, its C_L share limited.
+    let a_max = gains.max_cl_correction * q_s / mass;
+    let a_z = (gains.k_height_per_s2 * e_h + gains.k_climb_per_s * e_climb).clamp(-a_max, a_max);
+    let gd = gd_plan + a_z / v;
+    let pd = pd_plan + gains.k_heading_per_s * e_psi;
+    // Eq. 7 solved for the lift vector.
+    let (_, grad) = plan.wind.speed_and_gradient(m.h_m.max(0.0));
+    let vw_dot = if grad.is_finite() {
+        grad * v * gamma.sin()
+    } else {
+        0.0
+    };
+    let (sg, cg) = gamma.sin_cos();
+    let (sp, cp) = psi.sin_cos();
+    let cl_v = mass * (v * gd - vw_dot * sg * sp + g_mps2 * cg) / q_s;
+    let cl_h = mass * (v * cg * pd + vw_dot * cp) / q_s;
+    let cl_demand = cl_v.hypot(cl_h);
+    let bank_max = ac.bank_max_rad;
+    let mu_lift = cl_h.atan2(cl_v).clamp(-bank_max, bank_max);
+    let w = (cl_demand / gains.free_roll_cl.max(1e-3)).clamp(0.0, 1.0);
+    let roll = (w * mu_lift + (1.0 - w) * u_lead.mu_rad).clamp(-bank_max, bank_max);
+    let roll = if roll.is_finite() { roll } else { u.mu_rad };
+    // C_L on the bank the aircraft has now, pitch on the flight path tau ahead.
+    let phi = if m.roll_rad.is_finite() {
+        m.roll_rad
+    } else {
+        roll
+    };
+    let cl = (cl_v * phi.cos() + cl_h * phi.sin()).clamp(0.0, ac.cl_max);
+    let gamma_ahead = gamma + gains.attitude_tau_s * gd;
+    let (_, pitch) = attitude_from_controls(ac, gamma_ahead, phi, cl);
+    let t = u.thrust_n + mass * gains.k_energy_per_s * (g_mps2 * e_h + v * e_v) / v;
     let thrust = if ac.thrust_max_n > 0.0 {
         (t / ac.thrust_max_n).clamp(0.0, 1.0)
     } else {
         0.0
     };
+    let pitch = if pitch.is_finite() { pitch } else { 0.0 };
     Setpoint {
         roll_rad: roll,
         pitch_rad: pitch.clamp(-1.3, 1.3),
-        thrust,
+        thrust: if thrust.is_finite() { thrust } else { 0.0 },
         phase_s,
         e_h_m: e_h,
         e_v_mps: e_v,
@@ -192,11 +283,8 @@ mod tests {
 
     fn gains() -> Gains {
         Gains {
-            k_height_per_s2: 1.0,
-            k_climb_per_s: 1.4,
             lead_s: 0.0,
-            k_energy_per_s: 0.3,
-            max_cl_correction: 0.6,
+            ..Gains::default_settings()
         }
     }
 
@@ -215,19 +303,29 @@ mod tests {
             yaw_rad: yaw,
             h_m: 20.0,
             climb_mps: 0.0,
+            roll_rad: 0.4,
         };
-        let sp = setpoint(&plan, &ac, 9.81, &gains(), ph, &m);
-        assert!((sp.roll_rad - 0.4).abs() < 1e-12);
+        let g = crate::physics::constants::G_MPS2;
+        let sp = setpoint(&plan, &ac, g, &gains(), ph, from, &m);
+        // On a steady circle the lift vector eq. 7 asks for is the plan's (mu, C_L).
+        assert!((sp.roll_rad - 0.4).abs() < 1e-6, "{sp:?}");
         assert!((sp.thrust - u.thrust_n / ac.thrust_max_n).abs() < 1e-9);
         let (_, pitch) = attitude_from_controls(&ac, 0.0, u.mu_rad, u.cl);
-        assert!((sp.pitch_rad - pitch).abs() < 1e-12);
+        assert!((sp.pitch_rad - pitch).abs() < 1e-6);
+        // Heading behind the plan (less psi): bank further into the turn.
+        let behind = Measured {
+            yaw_rad: paper_heading_to_true_rad(x.psi_rad - 0.3, from),
+            ..m
+        };
+        let sp3 = setpoint(&plan, &ac, g, &gains(), ph, from, &behind);
+        assert!(sp3.roll_rad > sp.roll_rad + 0.01, "{sp3:?}");
         // Too low and slow: nose up and more thrust.
         let low = Measured {
             h_m: 17.0,
             airspeed_mps: 11.0,
             ..m
         };
-        let sp2 = setpoint(&plan, &ac, 9.81, &gains(), ph, &low);
+        let sp2 = setpoint(&plan, &ac, g, &gains(), ph, from, &low);
         assert!(sp2.thrust > sp.thrust);
         assert!(sp2.pitch_rad > sp.pitch_rad + 0.01);
     }
