@@ -96,6 +96,11 @@ pub struct Args {
     /// energy components).
     #[arg(long)]
     pub plot: Option<PathBuf>,
+    /// Write the transcribed problem (model, sun, OCP settings, variable layout, scales,
+    /// bounds, the default single-start initial point and the Rust model's values there) as
+    /// JSON to FILE before solving, for rebuilding it elsewhere (tools/ipopt_peer.py).
+    #[arg(long, value_name = "FILE")]
+    pub export_ocp: Option<PathBuf>,
 }
 
 /// What produced a result (for the summary and the JSON).
@@ -213,6 +218,9 @@ fn build_problem(a: &Args) -> anyhow::Result<(CycleProblem, SqpSettings, Provena
 /// Run `dynsoar optimize`.
 pub fn run(a: Args) -> anyhow::Result<()> {
     let (problem, sqp, prov) = build_problem(&a)?;
+    if let Some(p) = &a.export_ocp {
+        write_export(p, &problem, &sqp)?;
+    }
     let spinner = if a.json {
         None
     } else {
@@ -240,6 +248,32 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         print_summary(&problem, &sol, &prov, a.no_ds);
     }
     Ok(())
+}
+
+/// `--export-ocp`: the transcription with the single default start's turn sign, plus the
+/// SQP tolerances (so a peer solver can be run at matched tolerances).
+fn write_export(
+    path: &std::path::Path,
+    problem: &CycleProblem,
+    sqp: &SqpSettings,
+) -> anyhow::Result<()> {
+    let sign = dynsoar::optim::guess::default_starts(problem, false)
+        .first()
+        .map_or(1.0, |s| s.turn_sign);
+    let mut v = dynsoar::optim::export::export_ocp(problem, sign);
+    if let Some(o) = v.as_object_mut() {
+        o.insert(
+            "sqp".into(),
+            serde_json::json!({
+                "tol_kkt": sqp.tol_kkt,
+                "tol_feas": sqp.tol_feas,
+                "max_iter": sqp.max_iter,
+                "termination": "scaled constraint violation (inf-norm) <= tol_feas; scaled stationarity and complementarity (inf-norm) / max(1, |mult|_inf / 100) <= tol_kkt",
+            }),
+        );
+    }
+    std::fs::write(path, serde_json::to_string(&v)?)
+        .with_context(|| format!("writing {}", path.display()))
 }
 
 fn print_summary(p: &CycleProblem, s: &CycleSolution, prov: &Provenance, no_ds: bool) {

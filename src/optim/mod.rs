@@ -31,6 +31,7 @@
 //! tries a continuation from half the wind speed, then resumes the best point found. No claim
 //! of a global optimum is made.
 
+pub mod export;
 pub mod guess;
 pub mod robust;
 pub mod sqp;
