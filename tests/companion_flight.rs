@@ -134,14 +134,35 @@ fn dusk_flight_engages_holds_energy_tracks_wind_change_and_stops_on_loiter() {
         marks[20].0 < first_off,
         "disengaged before 20 consecutive cycles: {texts:?}"
     );
-    let min_h = msgs
-        .iter()
-        .filter_map(|(_, sy, c, m)| match m {
-            M::GLOBAL_POSITION_INT(g) if *sy == 1 && *c == 1 => Some(g.relative_alt as f64 * 1e-3),
-            _ => None,
-        })
-        .fold(f64::INFINITY, f64::min);
-    assert!(min_h > 0.5, "min height {min_h} m");
+    // Height while the companion steers (up to the first disengagement, here the pilot's
+    // LOITER): what happens after the handover is the autopilot's own recovery.
+    let height = |until: u64| {
+        msgs.iter()
+            .filter_map(|(t, sy, c, m)| match m {
+                M::GLOBAL_POSITION_INT(g) if *sy == 1 && *c == 1 && *t <= until => {
+                    Some(g.relative_alt as f64 * 1e-3)
+                }
+                _ => None,
+            })
+            .fold(f64::INFINITY, f64::min)
+    };
+    let min_h = height(first_off);
+    eprintln!(
+        "min height: {min_h:.2} m while steered, {:.2} m over the whole flight",
+        height(u64::MAX)
+    );
+    assert!(min_h > 0.5, "min height {min_h} m while steered");
+    let contact = msgs.iter().find_map(|(t, _, c, m)| match m {
+        M::STATUSTEXT(x) if *c == 1 && x.text.to_str().unwrap_or("").contains("Ground") => Some(*t),
+        _ => None,
+    });
+    if let Some(tc) = contact {
+        eprintln!(
+            "the SITL reports ground contact {:.1} s after the first disengagement",
+            (tc as f64 - first_off as f64) * 1e-6 * speedup
+        );
+        assert!(tc > first_off, "ground contact while steered: {texts:?}");
+    }
 
     // Energy per cycle: the SITL battery's energy_consumed between the 1st and the 21st
     // cycle marker, against the plan's E_sp at that time.
