@@ -181,7 +181,7 @@ fn default_k_heading() -> f64 {
     0.3
 }
 fn default_phase_slew() -> f64 {
-    0.05
+    0.02
 }
 fn default_free_roll_cl() -> f64 {
     1.0

@@ -255,6 +255,8 @@ pub struct Companion {
     planner: PlannerState,
     state: DsState,
     phase_s: Option<f64>,
+    /// Phase carried over to a new plan (scaled by the periods), for the re-join.
+    join_hint_s: Option<f64>,
     last_phase_flight_s: f64,
     cycles: u64,
     cycle_start_consumed_j: Option<f64>,
@@ -330,6 +332,7 @@ impl Companion {
             planner: planner_state,
             state: DsState::NoLink,
             phase_s: None,
+            join_hint_s: None,
             last_phase_flight_s: 0.0,
             cycles: 0,
             cycle_start_consumed_j: None,
@@ -406,6 +409,7 @@ impl Companion {
         }
         self.state = DsState::Idle;
         self.phase_s = None;
+        self.join_hint_s = None;
         self.last_sp = None;
         self.status(
             apm::MavSeverity::MAV_SEVERITY_WARNING,
@@ -686,6 +690,24 @@ impl Companion {
             if h < floor {
                 let t = self.flight_now(now);
                 self.disengage(&format!("height {h:.1} m below {floor:.1} m"), t);
+                return;
+            }
+        }
+        // Predictive: a dive that could not be pulled out above the floor any more.
+        if let Some(m) = self.measured() {
+            let ac = self.opts.aircraft.aircraft();
+            let tau = self.opts.config.tracker.attitude_tau_s;
+            let h_pull =
+                tracker::pull_out_height_m(&ac, crate::physics::constants::G_MPS2, tau, &m);
+            if h_pull < floor {
+                let t = self.flight_now(now);
+                self.disengage(
+                    &format!(
+                        "height {:.1} m at {:.1} m/s down: pull-out below {floor:.1} m",
+                        m.h_m, -m.climb_mps
+                    ),
+                    t,
+                );
             }
         }
     }
@@ -730,7 +752,11 @@ impl Companion {
         let dt = (t - self.last_phase_flight_s).clamp(0.0, 1.0);
         let predicted = self.phase_s.map(|p| p + dt);
         let slew = self.opts.config.tracker.phase_slew;
-        let ph = tracker::advance_phase(plan, predicted, dt, m.yaw_rad, from, slew);
+        let ph = if predicted.is_none() {
+            tracker::join_phase(plan, &m, from, self.join_hint_s.take())
+        } else {
+            tracker::advance_phase(plan, predicted, dt, m.yaw_rad, from, slew)
+        };
         let Some(ph) = ph else {
             self.disengage("heading outside the plan", t);
             return;
@@ -1083,9 +1109,16 @@ impl Companion {
                     );
                     return;
                 }
+                let old_tf = self.plan.as_ref().map(|q| q.tf_s);
+                let new_tf = p.tf_s;
                 self.plan = Some(p);
                 if self.engaged() {
-                    // Re-join the new plan at the heading-matched phase.
+                    // Re-join the new plan at the heading-matched phase nearest to where the
+                    // old one was (plans warm-started from each other are alike).
+                    self.join_hint_s = match (self.phase_s, old_tf) {
+                        (Some(ph), Some(tf)) if tf > 0.0 => Some(ph * new_tf / tf),
+                        _ => None,
+                    };
                     self.phase_s = None;
                 } else {
                     self.state = DsState::Ready;
@@ -1161,7 +1194,7 @@ impl Companion {
             return;
         }
         let from = self.wind.estimate().from_rad;
-        let Some(ph) = tracker::phase(plan, m.yaw_rad, from, None) else {
+        let Some(ph) = tracker::join_phase(plan, &m, from, None) else {
             return;
         };
         let (xs, _) = plan.sample(ph);

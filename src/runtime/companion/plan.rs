@@ -114,8 +114,29 @@ impl Plan {
     /// the previous one). `psi` is monotonic over a loiter cycle, so there is one crossing
     /// per cycle; `None` only if the plan never reaches that heading.
     pub fn phase_from_heading(&self, psi_rad: f64, near_t_s: Option<f64>) -> Option<f64> {
+        let cost = |t: f64| match near_t_s {
+            Some(n) => {
+                let d = (t - n.rem_euclid(self.tf_s)).abs();
+                d.min(self.tf_s - d)
+            }
+            None => 0.0,
+        };
+        self.heading_crossings(psi_rad)
+            .into_iter()
+            .map(|t| (cost(t), t))
+            .fold(None, |best: Option<(f64, f64)>, (c, t)| match best {
+                Some((bc, _)) if bc <= c => best,
+                _ => Some((c, t)),
+            })
+            .map(|(_, t)| t)
+    }
+
+    /// Every time along the cycle at which the planned heading equals `psi_rad` (wind
+    /// frame). The plan's heading can stay nearly constant over a straight segment, so there
+    /// may be several (or a whole run of) crossings.
+    pub fn heading_crossings(&self, psi_rad: f64) -> Vec<f64> {
         let m = self.controls.len();
-        let mut best: Option<(f64, f64)> = None;
+        let mut out = Vec::new();
         for i in 0..m {
             let d0 = wrap_pi(self.states[i].psi_rad - psi_rad);
             let d1 = d0 + (self.states[i + 1].psi_rad - self.states[i].psi_rad);
@@ -125,20 +146,10 @@ impl Plan {
                 } else {
                     0.0
                 };
-                let t = self.t_s[i] + f * (self.t_s[i + 1] - self.t_s[i]);
-                let cost = match near_t_s {
-                    Some(n) => {
-                        let d = (t - n.rem_euclid(self.tf_s)).abs();
-                        d.min(self.tf_s - d)
-                    }
-                    None => 0.0,
-                };
-                if best.map(|(c, _)| cost < c).unwrap_or(true) {
-                    best = Some((cost, t));
-                }
+                out.push(self.t_s[i] + f * (self.t_s[i + 1] - self.t_s[i]));
             }
         }
-        best.map(|(_, t)| t)
+        out
     }
 }
 

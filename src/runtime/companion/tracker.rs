@@ -79,12 +79,12 @@ impl Gains {
         Gains {
             k_height_per_s2: 2.0,
             k_climb_per_s: 1.0,
-            lead_s: 0.25,
+            lead_s: 0.2,
             k_energy_per_s: 0.3,
             max_cl_correction: 0.6,
             attitude_tau_s: 0.25,
             k_heading_per_s: 0.3,
-            phase_slew: 0.05,
+            phase_slew: 0.02,
             free_roll_cl: 1.0,
             rate_window_s: 0.12,
         }
@@ -140,6 +140,50 @@ pub struct Setpoint {
 pub fn phase(plan: &Plan, yaw_rad: f64, wind_from_rad: f64, near_t_s: Option<f64>) -> Option<f64> {
     let psi = true_heading_to_paper_rad(yaw_rad, wind_from_rad);
     plan.phase_from_heading(psi, near_t_s)
+}
+
+/// Join the cycle: among the phases whose planned heading matches the measured one, the one
+/// whose planned height and airspeed are closest to the measured (1 m counts as 1 m/s; a
+/// straight segment of the plan has one heading over several seconds, so the heading alone
+/// is ambiguous), also weighing the distance to `near_s` (a phase carried over from the
+/// previous plan, 1 s counting as 2 m) when given.
+pub fn join_phase(
+    plan: &Plan,
+    m: &Measured,
+    wind_from_rad: f64,
+    near_s: Option<f64>,
+) -> Option<f64> {
+    let psi = true_heading_to_paper_rad(m.yaw_rad, wind_from_rad);
+    let cost = |t: f64| {
+        let (x, _) = plan.sample(t);
+        let mut c = (x.h_m - m.h_m).abs() + (x.v_mps - m.airspeed_mps).abs();
+        if let Some(n) = near_s {
+            let d = (t - n.rem_euclid(plan.tf_s)).abs();
+            c += 2.0 * d.min(plan.tf_s - d);
+        }
+        c
+    };
+    plan.heading_crossings(psi)
+        .into_iter()
+        .map(|t| (cost(t), t))
+        .filter(|(c, _)| c.is_finite())
+        .fold(None, |best: Option<(f64, f64)>, (c, t)| match best {
+            Some((bc, _)) if bc <= c => best,
+            _ => Some((c, t)),
+        })
+        .map(|(_, t)| t)
+}
+
+/// Lowest height the aircraft would reach if it started pulling out now: the descent during
+/// the attitude lag `tau` plus the pull-out `w^2 / (2 a)` with the upward acceleration of
+/// `0.9 C_Lmax` at the measured airspeed (wings level) less gravity, m. Equal to `h` when
+/// climbing.
+pub fn pull_out_height_m(ac: &Aircraft, g_mps2: f64, tau_s: f64, m: &Measured) -> f64 {
+    let w = (-m.climb_mps).max(0.0);
+    let v = m.airspeed_mps.max(1.0);
+    let q_s = 0.5 * crate::physics::constants::RHO_SEA_LEVEL_KG_M3 * v * v * ac.wing_area_m2;
+    let a_up = (0.9 * ac.cl_max * q_s / ac.mass_kg - g_mps2).max(0.5 * g_mps2);
+    m.h_m - w * tau_s - w * w / (2.0 * a_up)
 }
 
 /// Advance the phase: by flight time `dt` from the predicted phase (so it moves through the
@@ -328,6 +372,82 @@ mod tests {
         let sp2 = setpoint(&plan, &ac, g, &gains(), ph, from, &low);
         assert!(sp2.thrust > sp.thrust);
         assert!(sp2.pitch_rad > sp.pitch_rad + 0.01);
+    }
+
+    #[test]
+    fn default_gains_are_the_shipped_settings() {
+        let t = crate::config::companion::load_or_default(None)
+            .unwrap()
+            .tracker;
+        let g = Gains::default_settings();
+        assert_eq!(
+            g,
+            Gains {
+                k_height_per_s2: t.k_height_per_s2,
+                k_climb_per_s: t.k_climb_per_s,
+                lead_s: t.lead_s,
+                k_energy_per_s: t.k_energy_per_s,
+                max_cl_correction: t.max_cl_correction,
+                attitude_tau_s: t.attitude_tau_s,
+                k_heading_per_s: t.k_heading_per_s,
+                phase_slew: t.phase_slew,
+                free_roll_cl: t.free_roll_cl,
+                rate_window_s: t.rate_window_s,
+            }
+        );
+    }
+
+    #[test]
+    fn join_picks_the_heading_crossing_at_the_measured_height() {
+        // A heading that swings back and forth before the turn: three crossings of 0.55 rad
+        // (near nodes 5.5, 14.5 and 21.75) at three heights.
+        let ac = Aircraft::paper();
+        let model = FlightModel::new(ac, WindField::new(WindProfile::PAPER));
+        let mut plan = super::super::plan::steady_circle(&model, 12.0, 20.0, 0.4, 40);
+        for (k, x) in plan.states.iter_mut().enumerate() {
+            let kf = k as f64;
+            x.h_m = 10.0 + kf;
+            x.psi_rad = if k <= 10 {
+                0.1 * kf
+            } else if k <= 20 {
+                1.0 - 0.1 * (kf - 10.0)
+            } else {
+                (kf - 20.0) * std::f64::consts::TAU / 20.0
+            };
+        }
+        assert_eq!(plan.heading_crossings(0.55).len(), 3);
+        let from = 0.3;
+        let m = Measured {
+            airspeed_mps: 12.0,
+            yaw_rad: paper_heading_to_true_rad(0.55, from),
+            h_m: 25.0,
+            climb_mps: 0.0,
+            roll_rad: 0.0,
+        };
+        let t = join_phase(&plan, &m, from, None).unwrap();
+        let (x, _) = plan.sample(t);
+        assert!((x.h_m - 25.0).abs() < 1.5, "joined at h {}", x.h_m);
+    }
+
+    #[test]
+    fn a_fast_dive_pulls_out_below_its_height() {
+        let ac = Aircraft::paper();
+        let g = crate::physics::constants::G_MPS2;
+        let level = Measured {
+            airspeed_mps: 20.0,
+            yaw_rad: 0.0,
+            h_m: 10.0,
+            climb_mps: 0.0,
+            roll_rad: 0.0,
+        };
+        assert_eq!(pull_out_height_m(&ac, g, 0.25, &level), 10.0);
+        let dive = Measured {
+            airspeed_mps: 28.0,
+            climb_mps: -20.0,
+            ..level
+        };
+        let h = pull_out_height_m(&ac, g, 0.25, &dive);
+        assert!(h < 10.0 - 5.0 && h > 10.0 - 12.0, "{h}");
     }
 
     #[test]
