@@ -375,6 +375,12 @@ class Peer:
             "iterations": int(st.get("iter_count", -1)),
             "ipopt_s": wall,
             "cpu_s": cpu,
+            # CasADi's own split: time in the NLP function evaluations (f, g, their
+            # derivatives, the Lagrangian Hessian); the rest is IPOPT + MUMPS.
+            "eval_s": sum(
+                float(st.get(f"t_wall_{k}", 0.0))
+                for k in ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l", "nlp_grad")
+            ),
             "f_scaled": float(f),
             "avg_net_power_w": esp / tf,
             "e_sp_j": esp,
@@ -417,7 +423,7 @@ def run_dynsoar(binary, args, export_path):
 def print_result(r):
     print(
         f"IPOPT {r['preset']:<8} {r['status']:<22} {r['iterations']:4d} it  "
-        f"{r['ipopt_s']:8.3f} s (cpu {r['cpu_s']:.3f} s)  avg net power {r['avg_net_power_w']:+9.4f} W  "
+        f"{r['ipopt_s']:8.3f} s (cpu {r['cpu_s']:.3f} s, evals {r['eval_s']:.3f} s)  avg net power {r['avg_net_power_w']:+9.4f} W  "
         f"E_sp {r['e_sp_j']:+10.3f} J  t_f {r['tf_s']:7.3f} s  violation {r['violation']:.1e}"
     )
 
@@ -493,6 +499,7 @@ def main():
             "ipopt_s_median": median([r["ipopt_s"] for r in rs]),
             "ipopt_s_all": [r["ipopt_s"] for r in rs],
             "cpu_s_median": median([r["cpu_s"] for r in rs]),
+            "eval_s_median": median([r["eval_s"] for r in rs]),
             "avg_net_power_w": rs[0]["avg_net_power_w"],
             "e_sp_j": rs[0]["e_sp_j"],
             "tf_s": rs[0]["tf_s"],
