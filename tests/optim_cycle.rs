@@ -353,3 +353,42 @@ fn cli_json_has_the_keys_and_consistent_energies() {
     assert!(!bad.status.success());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Total variation of one control over the cycle (cyclic).
+fn total_variation(
+    s: &CycleSolution,
+    f: impl Fn(&dynsoar::physics::dynamics::Control<f64>) -> f64,
+) -> f64 {
+    let m = s.controls.len();
+    (0..m)
+        .map(|k| (f(&s.controls[(k + 1) % m]) - f(&s.controls[k])).abs())
+        .sum()
+}
+
+#[test]
+fn the_control_smoothness_penalty_smooths_the_plan_and_stays_periodic() {
+    let (_, rough) = dusk();
+    let mut p = dusk_problem(M);
+    p.ocp.control_rate_weight_w = 100.0;
+    let s = solve_cycle(&p, &single(), None).unwrap();
+    assert!(s.converged, "status {:?}", s.status);
+    assert!(s.feas_residual < 1e-5, "violation {}", s.feas_residual);
+    let (cl0, cl1) = (
+        total_variation(rough, |u| u.cl),
+        total_variation(&s, |u| u.cl),
+    );
+    let (mu0, mu1) = (
+        total_variation(rough, |u| u.mu_rad),
+        total_variation(&s, |u| u.mu_rad),
+    );
+    println!(
+        "TV C_L {cl0:.2} -> {cl1:.2}, TV mu {mu0:.2} -> {mu1:.2} rad, P {:.2} -> {:.2} W",
+        rough.avg_net_power_w, s.avg_net_power_w
+    );
+    assert!(cl1 < 0.5 * cl0, "C_L variation {cl0} -> {cl1}");
+    assert!(mu1 < 0.5 * mu0, "bank variation {mu0} -> {mu1}");
+    // The penalty is paid in power: the smooth cycle harvests less than the rough one but
+    // still harvests (energy bookkeeping closes as for any solution).
+    assert!(s.avg_net_power_w < rough.avg_net_power_w + 0.5);
+    assert!(s.avg_net_power_w > 0.0);
+}

@@ -80,6 +80,10 @@ pub struct Args {
     /// Let the heading reverse within the cycle (default: monotonic, a true loiter).
     #[arg(long)]
     pub free_heading: bool,
+    /// Control-smoothness penalty, W of average power for a control jumping through its
+    /// whole range at every node (default 0: the paper's bang-bang optimum).
+    #[arg(long, value_name = "W")]
+    pub smooth_w: Option<f64>,
     /// One start only (no multistart).
     #[arg(long)]
     pub single_start: bool,
@@ -131,6 +135,12 @@ fn build_problem(a: &Args) -> anyhow::Result<(CycleProblem, SqpSettings, Provena
     }
     if a.free_heading {
         ocp.free_heading = true;
+    }
+    if let Some(v) = a.smooth_w {
+        if !(v.is_finite() && (0.0..=1000.0).contains(&v)) {
+            anyhow::bail!("--smooth-w must be within 0-1000 W (got {v})");
+        }
+        ocp.control_rate_weight_w = v;
     }
     if let Some(o) = a.objective {
         ocp.objective = match o {

@@ -62,6 +62,8 @@ pub struct OcpFile {
     pub h_max_m: Option<f64>,
     /// `|gamma|` bound, deg. Range 10-85.
     pub gamma_max_deg: Option<f64>,
+    /// Control-smoothness penalty weight, W (0 = the paper's problem). Range 0-1000.
+    pub control_rate_weight_w: Option<f64>,
 }
 
 /// `[sqp]`: the solver.
@@ -101,6 +103,13 @@ impl SolverFile {
         opt("ocp.v_max_mps", o.v_max_mps, 2.0, 200.0, " m/s")?;
         opt("ocp.h_max_m", o.h_max_m, 5.0, 5000.0, " m")?;
         opt("ocp.gamma_max_deg", o.gamma_max_deg, 10.0, 85.0, " deg")?;
+        opt(
+            "ocp.control_rate_weight_w",
+            o.control_rate_weight_w,
+            0.0,
+            1000.0,
+            " W",
+        )?;
         if let (Some(a), Some(b)) = (o.tf_min_s, o.tf_max_s) {
             if a > b {
                 return Err(c.invalid("ocp.tf_min_s", "must not exceed ocp.tf_max_s"));
@@ -168,6 +177,9 @@ impl SolverFile {
         }
         if let Some(v) = o.gamma_max_deg {
             s.gamma_max_rad = v.to_radians();
+        }
+        if let Some(v) = o.control_rate_weight_w {
+            s.control_rate_weight_w = v;
         }
         s
     }

@@ -82,6 +82,13 @@ pub struct OcpSettings {
     pub h_max_m: f64,
     /// Bound of `|gamma|`, rad (keeps `cos gamma` of eq. 7 away from 0).
     pub gamma_max_rad: f64,
+    /// Weight of the control-smoothness penalty, W: the objective is charged
+    /// `w sum_k sum_j ((u_{k+1,j} - u_{k,j}) / range_j)^2 / M` (cyclic in `k`; ranges
+    /// `2 mu_max`, `C_Lmax`, `T_max`), i.e. `w` watts of average power for a control that
+    /// jumps through its whole range at every node. `0` (default, the paper's problem):
+    /// bang-bang plans; a companion sets a few watts so the plan is flyable by an autopilot
+    /// whose attitude lags its commands.
+    pub control_rate_weight_w: f64,
 }
 
 impl OcpSettings {
@@ -102,6 +109,7 @@ impl OcpSettings {
             v_max_mps: 40.0,
             h_max_m: 200.0,
             gamma_max_rad: 75f64.to_radians(),
+            control_rate_weight_w: 0.0,
         }
     }
 }
@@ -485,8 +493,18 @@ pub fn solve_cycle(
     for r in results {
         sols.push(r?);
     }
-    // Fallbacks when no start converged (no hand-tuning): continuation from half the wind
-    // (a weaker gradient is easier), then the remaining iterations from the best point.
+    // Fallbacks when no start converged (no hand-tuning), each only while nothing has: the
+    // multistart's other starts one by one (a single-start solve tried only the first), then
+    // continuation from half the wind (a weaker gradient is easier), then the remaining
+    // iterations from the best point.
+    if !sqp.multistart {
+        for g in guess::default_starts(problem, true).iter().skip(1) {
+            if sols.iter().any(|s| s.converged) || past(sqp.deadline) {
+                break;
+            }
+            sols.push(run(g)?);
+        }
+    }
     if !sols.iter().any(|s| s.converged) && !past(sqp.deadline) {
         let g = &starts[0];
         let weak = problem.with_wind_scaled(0.5);

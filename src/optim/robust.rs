@@ -7,21 +7,30 @@ use crate::config::aircraft;
 use crate::physics::sun::paper_sun;
 use crate::physics::wind::{WindField, WindProfile};
 
-/// `n` conditions `(solar hour, V_R, p, h_min, text solar reading)` spread over the grid.
+/// `n` distinct conditions `(solar hour, V_R, p, h_min, text solar reading)` of the
+/// 7 x 6 x 4 x 4 x 2 = 1344-point grid, visited in the order `j = 905 i mod 1344` (905 is
+/// coprime with 1344, so the first 1344 are all distinct; over the first 200 every axis value
+/// occurs equally often within one).
 pub fn grid(n: usize) -> Vec<(f64, f64, f64, f64, bool)> {
     let hours = [6.0, 9.0, 12.0, 15.0, 18.0, 20.0, 0.0];
     let vr = [2.0, 4.0, 6.0, 8.0, 10.0, 12.0];
     let ps = [0.1, 0.25, 0.5, 1.0];
     let hm = [0.5, 1.0, 2.5, 5.0];
+    let total = hours.len() * vr.len() * ps.len() * hm.len() * 2;
     (0..n)
         .map(|i| {
-            (
-                hours[i % hours.len()],
-                vr[(i / 7) % vr.len()],
-                ps[(i / 3) % ps.len()],
-                hm[(i / 5) % hm.len()],
-                (i / 2) % 2 == 1,
-            )
+            let mut j = (i * 905) % total;
+            let mut digit = |base: usize| {
+                let d = j % base;
+                j /= base;
+                d
+            };
+            let h = hours[digit(hours.len())];
+            let v = vr[digit(vr.len())];
+            let p = ps[digit(ps.len())];
+            let m = hm[digit(hm.len())];
+            let text = digit(2) == 1;
+            (h, v, p, m, text)
         })
         .collect()
 }
@@ -68,5 +77,35 @@ pub fn case(
             format!("{d}: {} {:.2} W", s.status.as_str(), s.avg_net_power_w),
         ),
         Err(e) => (false, format!("{d}: error {e}")),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::grid;
+
+    #[test]
+    fn the_grid_is_distinct_and_covers_every_axis() {
+        let g = grid(200);
+        let key = |c: &(f64, f64, f64, f64, bool)| format!("{:?}", c);
+        let mut keys: Vec<String> = g.iter().map(key).collect();
+        keys.sort();
+        keys.dedup();
+        assert_eq!(keys.len(), 200);
+        let count =
+            |f: &dyn Fn(&(f64, f64, f64, f64, bool)) -> bool| g.iter().filter(|c| f(c)).count();
+        for h in [6.0, 9.0, 12.0, 15.0, 18.0, 20.0, 0.0] {
+            assert!(count(&|c| c.0 == h) >= 28, "hour {h}");
+        }
+        for v in [2.0, 4.0, 6.0, 8.0, 10.0, 12.0] {
+            assert!(count(&|c| c.1 == v) >= 33, "V_R {v}");
+        }
+        for p in [0.1, 0.25, 0.5, 1.0] {
+            assert!(count(&|c| c.2 == p) >= 50, "p {p}");
+        }
+        for m in [0.5, 1.0, 2.5, 5.0] {
+            assert!(count(&|c| c.3 == m) >= 50, "h_min {m}");
+        }
+        assert!(count(&|c| c.4) >= 100 && count(&|c| !c.4) >= 100);
     }
 }

@@ -130,7 +130,7 @@ fn evaluate(tr: &Transcription, z: &[f64], y: &[f64], lam: &[f64]) -> Point {
         .collect();
     let xe: Vec<[f64; 6]> = stages.iter().map(|s| s.x_end).collect();
     let (c, g) = tr.rows_from_stages(z, &xe);
-    let f = stages.iter().map(|s| s.obj).sum();
+    let f = stages.iter().map(|s| s.obj).sum::<f64>() + tr.rate_penalty(z);
     Point { f, c, g, stages }
 }
 
@@ -298,6 +298,16 @@ fn p_layout(tr: &Transcription) -> Vec<(usize, usize)> {
     for j in 0..tr.n() {
         trip.push((j, j));
     }
+    if tr.rate_coefs().iter().any(|v| *v > 0.0) {
+        for k in 0..tr.m {
+            for j in 0..3 {
+                let (a, b) = (tr.iu(k) + j, tr.iu((k + 1) % tr.m) + j);
+                trip.push((a, a));
+                trip.push((b, b));
+                trip.push((a.min(b), a.max(b)));
+            }
+        }
+    }
     trip
 }
 
@@ -330,15 +340,37 @@ fn p_values(tr: &Transcription, z: &[f64], pt: &Point, lam: &[f64], delta: f64) 
     for _ in 0..tr.n() {
         vals.push(delta);
     }
+    // Control-smoothness penalty: c (zeta_b - zeta_a)^2 has Hessian 2c [[1, -1], [-1, 1]].
+    let rc = tr.rate_coefs();
+    if rc.iter().any(|v| *v > 0.0) {
+        for _ in 0..tr.m {
+            for c in rc {
+                vals.push(2.0 * c);
+                vals.push(2.0 * c);
+                vals.push(-2.0 * c);
+            }
+        }
+    }
     vals
 }
 
-fn grad_q(tr: &Transcription, pt: &Point) -> Vec<f64> {
+fn grad_q(tr: &Transcription, z: &[f64], pt: &Point) -> Vec<f64> {
     let mut q = vec![0.0; tr.n()];
     for k in 0..tr.m {
         for j in 0..NW {
             let v = var(tr, k, j);
             q[v] += pt.stages[k].obj_grad[j] * tr.scale[v];
+        }
+    }
+    let rc = tr.rate_coefs();
+    if rc.iter().any(|v| *v > 0.0) {
+        for k in 0..tr.m {
+            for (j, c) in rc.iter().enumerate() {
+                let (a, b) = (tr.iu(k) + j, tr.iu((k + 1) % tr.m) + j);
+                let g = 2.0 * c * (z[b] - z[a]) / tr.scale[a];
+                q[b] += g;
+                q[a] -= g;
+            }
         }
     }
     q
@@ -518,7 +550,7 @@ pub fn solve(
                 break;
             }
         }
-        let q = grad_q(tr, &pt);
+        let q = grad_q(tr, &z, &pt);
         let (a_vals, b) = qp_a_b(tr, &lay, &z, &pt);
         let a_mat = a_pat.matrix(&a_vals);
         // Solve the QP; on failure raise the proximal term and retry.

@@ -298,11 +298,51 @@ impl<'a> Transcription<'a> {
         Some(z)
     }
 
+    /// Coefficients `c_j` of the control-smoothness penalty in scaled variables:
+    /// `f_rate = sum_k sum_j c_j (zeta_{k+1,j} - zeta_{k,j})^2` (cyclic), zero when the weight
+    /// is 0 (see [`super::OcpSettings::control_rate_weight_w`]).
+    pub fn rate_coefs(&self) -> [f64; 3] {
+        let o = &self.problem.ocp;
+        let w = o.control_rate_weight_w;
+        if !(w > 0.0) {
+            return [0.0; 3];
+        }
+        let a = &self.problem.model.aircraft;
+        let range = [2.0 * a.bank_max_rad, a.cl_max, o.thrust_max_n];
+        let base = w / POWER_SCALE_W / self.m as f64;
+        std::array::from_fn(|j| {
+            let d = self.scale[self.iu(0) + j];
+            if range[j] > 0.0 {
+                base * (d / range[j]).powi(2)
+            } else {
+                0.0
+            }
+        })
+    }
+
+    /// The control-smoothness penalty (scaled objective units).
+    pub fn rate_penalty(&self, z: &[f64]) -> f64 {
+        let c = self.rate_coefs();
+        if c.iter().all(|v| *v == 0.0) {
+            return 0.0;
+        }
+        let mut f = 0.0;
+        for k in 0..self.m {
+            let (a, b) = (self.iu(k), self.iu((k + 1) % self.m));
+            for j in 0..3 {
+                let d = (z[b + j] - z[a + j]) / self.scale[a + j];
+                f += c[j] * d * d;
+            }
+        }
+        f
+    }
+
     /// Scaled objective `f(z)`.
     pub fn objective(&self, z: &[f64]) -> f64 {
         (0..self.m)
             .map(|k| self.stage_f64(&self.stage_vars(z, k)).2)
-            .sum()
+            .sum::<f64>()
+            + self.rate_penalty(z)
     }
 
     /// Energy totals over the cycle with the transcription's integrator.
@@ -375,7 +415,7 @@ impl<'a> Transcription<'a> {
             })
             .collect();
         let (c, g) = self.rows_from_stages(z, &xe);
-        (f, c, g)
+        (f + self.rate_penalty(z), c, g)
     }
 
     /// Scaled constraint violation (inf-norm) of rows and bounds.
