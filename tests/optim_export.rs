@@ -59,6 +59,7 @@ fn check_doc(doc: &Value, m: usize) {
     }
     assert_eq!(nums(&doc["sun"]["sun_dir"]).len(), 3);
     assert!(doc["transcription"]["thrust_reg"].as_f64().unwrap() > 0.0);
+    assert_eq!(nums(&doc["transcription"]["rate_coefs"]).len(), 3);
     let refs = doc["reference"].as_array().unwrap();
     assert_eq!(refs.len(), 2);
     let n_eq = doc["transcription"]["n_eq"].as_u64().unwrap() as usize;

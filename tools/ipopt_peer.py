@@ -180,6 +180,7 @@ class Transcription:
         self.e_scale = t["energy_scale_j"]
         self.reg = t["thrust_reg"]
         self.reg_scale = t["thrust_reg_scale_n"]
+        self.rate_coefs = t.get("rate_coefs", [0.0, 0.0, 0.0])
         self.free_heading = o["free_heading"]
         self.h_min = o["h_min_m"]
         self.b2 = 0.5 * self.model.b
@@ -252,6 +253,13 @@ class Transcription:
         # interleave: for k: (j = k, +), (j = k, -), (j = k+1, +), (j = k+1, -)
         g.append(ca.reshape(ca.horzcat(*rows).T, 4 * M, 1))
         f = ca.sum2(fk)
+        # Control-smoothness penalty (transcription.rs rate_penalty), cyclic in k.
+        for j, cj in enumerate(self.rate_coefs):
+            if cj > 0.0:
+                uj = z[[9 * k + 6 + j for k in range(M)]]
+                uj_next = z[[9 * ((k + 1) % M) + 6 + j for k in range(M)]]
+                d = (uj_next - uj) / self.scale[6 + j]
+                f = f + cj * ca.sumsqr(d)
         energy = ca.sum2(e)
         return f, ca.vertcat(*c), ca.vertcat(*g), energy, z[itf]
 
@@ -518,9 +526,11 @@ def main():
             "tf_s": r0["tf_s"],
         }
         d = summary["dynsoar"]
+        cpu = d["process_cpu_s_median"]
+        cpu_txt = "n/a" if math.isnan(cpu) else f"{cpu:.3f} s"
         print(
             f"dynsoar SQP      {d['status'][0]:<22} {d['iterations']:4.0f} it  "
-            f"{d['solve_ms_median'] / 1e3:8.3f} s (cpu {d['process_cpu_s_median']:.3f} s)  avg net power {d['avg_net_power_w']:+9.4f} W  "
+            f"{d['solve_ms_median'] / 1e3:8.3f} s (process cpu {cpu_txt})  avg net power {d['avg_net_power_w']:+9.4f} W  "
             f"E_sp {d['e_sp_j']:+10.3f} J  t_f {d['tf_s']:7.3f} s  (median of {len(rust_runs)})"
         )
         for n in names:

@@ -17,7 +17,8 @@
 //!   `cycle_energy`), `free_heading`, `turn_sign`;
 //! - `transcription`: the variable layout (`z = [x_0, u_0, ..., x_{M-1}, u_{M-1}, x_M, t_f]`,
 //!   `n = 9 M + 7`), the variable scales `scale` and bounds `lb`/`ub` (`null` = unbounded), the
-//!   row scales, the objective scales, the thrust regularisation weight, the row order;
+//!   row scales, the objective scales, the thrust regularisation weight, the
+//!   control-smoothness coefficients ([`Transcription::rate_coefs`]), the row order;
 //! - `z0`: the default single-start initial point ([`super::guess::default_starts`] with
 //!   `multistart = false`, then [`super::guess::circle`]);
 //! - `reference`: the Rust values of [`Transcription::eval`] (scaled objective `f`, equality
@@ -88,17 +89,8 @@ fn perturbed(tr: &Transcription, z0: &[f64]) -> Vec<f64> {
         .enumerate()
         .map(|(j, &v)| {
             let w = v + 0.03 * tr.scale[j] * (1.7 * j as f64 + 0.3).sin();
-            let lo = if tr.lb[j].is_finite() {
-                tr.lb[j]
-            } else {
-                f64::NEG_INFINITY
-            };
-            let hi = if tr.ub[j].is_finite() {
-                tr.ub[j]
-            } else {
-                f64::INFINITY
-            };
-            w.clamp(lo, hi)
+            // max/min rather than clamp: no panic even for inconsistent bounds.
+            w.max(tr.lb[j]).min(tr.ub[j])
         })
         .collect()
 }
@@ -172,9 +164,11 @@ pub fn export_ocp(problem: &CycleProblem, turn_sign: f64) -> Value {
             "energy_scale_j": ENERGY_SCALE_J,
             "thrust_reg": tr.thrust_reg,
             "thrust_reg_scale_n": o.thrust_max_n.max(1.0),
+            "control_rate_weight_w": o.control_rate_weight_w,
+            "rate_coefs": tr.rate_coefs(),
             "n_eq": tr.n_eq(),
             "n_ineq": tr.n_ineq(),
-            "objective_rule": "f = sum_k f_k, f_k = -(E_sp,k / t_f) / power_scale_w (avg_power) or -E_sp,k / energy_scale_j (cycle_energy), plus thrust_reg / M * (T_k / thrust_reg_scale_n)^2; E_sp,k = E_sun,k - E_T,k over interval k (RK4 of the augmented eq. 7 with substeps steps of t_f / (M substeps))",
+            "objective_rule": "f = sum_k f_k, f_k = -(E_sp,k / t_f) / power_scale_w (avg_power) or -E_sp,k / energy_scale_j (cycle_energy), plus thrust_reg / M * (T_k / thrust_reg_scale_n)^2; plus the control-smoothness penalty sum_k sum_j rate_coefs[j] ((u_{(k+1) mod M, j} - u_{k, j}) / scale_u_j)^2 (zero when control_rate_weight_w = 0); E_sp,k = E_sun,k - E_T,k over interval k (RK4 of the augmented eq. 7 with substeps steps of t_f / (M substeps))",
             "eq_rows": "1. defects (x_{k+1} - F(x_k, u_k, t_f)) / state_scale, 6M rows; 2. periodicity (x_M - x_0) / state_scale for V, gamma, h, x, y, then (psi_M - psi_0 - turn_sign 2 pi) / state_scale[1]; 3. x_0 / state_scale[4], y_0 / state_scale[5], psi_0 / state_scale[1]",
             "ineq_rows": "g >= 0: 1. unless free_heading: turn_sign (psi_{k+1} - psi_k) / state_scale[1], M rows; 2. for k, for j in (k, k+1): (h_j + b/2 sin mu_k - h_min) / state_scale[3], (h_j - b/2 sin mu_k - h_min) / state_scale[3]",
         },
