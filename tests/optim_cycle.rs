@@ -369,7 +369,7 @@ fn total_variation(
 fn the_control_smoothness_penalty_smooths_the_plan_and_stays_periodic() {
     let (_, rough) = dusk();
     let mut p = dusk_problem(M);
-    p.ocp.control_rate_weight_w = 100.0;
+    p.ocp.control_rate_weight_w = 10.0;
     let s = solve_cycle(&p, &single(), None).unwrap();
     assert!(s.converged, "status {:?}", s.status);
     assert!(s.feas_residual < 1e-5, "violation {}", s.feas_residual);

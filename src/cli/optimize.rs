@@ -80,8 +80,8 @@ pub struct Args {
     /// Let the heading reverse within the cycle (default: monotonic, a true loiter).
     #[arg(long)]
     pub free_heading: bool,
-    /// Control-smoothness penalty, W of average power for a control jumping through its
-    /// whole range at every node (default 0: the paper's bang-bang optimum).
+    /// Control-smoothness penalty weight, W (see `ocp.control_rate_weight_w`; 10 gives
+    /// plans an autopilot can fly; default 0: the paper's bang-bang optimum).
     #[arg(long, value_name = "W")]
     pub smooth_w: Option<f64>,
     /// One start only (no multistart).

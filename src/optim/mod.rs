@@ -83,12 +83,13 @@ pub struct OcpSettings {
     pub h_max_m: f64,
     /// Bound of `|gamma|`, rad (keeps `cos gamma` of eq. 7 away from 0).
     pub gamma_max_rad: f64,
-    /// Weight of the control-smoothness penalty, W: the objective is charged
-    /// `w sum_k sum_j ((u_{k+1,j} - u_{k,j}) / range_j)^2 / M` (cyclic in `k`; ranges
-    /// `2 mu_max`, `C_Lmax`, `T_max`), i.e. `w` watts of average power for a control that
-    /// jumps through its whole range at every node. `0` (default, the paper's problem):
-    /// bang-bang plans; a companion sets a few watts so the plan is flyable by an autopilot
-    /// whose attitude lags its commands.
+    /// Weight `w` of the control-smoothness penalty, W. The objective is charged
+    /// `w (M / 100) sum_k sum_j ((u_{k+1,j} - u_{k,j}) / range_j)^2` watts of average power
+    /// (cyclic in `k`; ranges `2 mu_max`, `C_Lmax`, `T_max`): for a smooth control this does
+    /// not depend on `M` (a full-range sinusoidal sweep once per cycle costs
+    /// `pi^2 w / 200 ~ 0.05 w`), while chattering between bounds costs `~ w M^2 / 100`.
+    /// `0` (default, the paper's problem): bang-bang and chattering plans; a companion sets a
+    /// few watts so the plan is flyable by an autopilot whose attitude lags its commands.
     pub control_rate_weight_w: f64,
 }
 

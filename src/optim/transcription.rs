@@ -309,7 +309,7 @@ impl<'a> Transcription<'a> {
         }
         let a = &self.problem.model.aircraft;
         let range = [2.0 * a.bank_max_rad, a.cl_max, o.thrust_max_n];
-        let base = w / POWER_SCALE_W / self.m as f64;
+        let base = w / POWER_SCALE_W * self.m as f64 / 100.0;
         std::array::from_fn(|j| {
             let d = self.scale[self.iu(0) + j];
             if range[j] > 0.0 {
