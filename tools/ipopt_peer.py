@@ -180,6 +180,7 @@ class Transcription:
         self.e_scale = t["energy_scale_j"]
         self.reg = t["thrust_reg"]
         self.reg_scale = t["thrust_reg_scale_n"]
+        self.rate_coefs = t.get("rate_coefs", [0.0, 0.0, 0.0])
         self.free_heading = o["free_heading"]
         self.h_min = o["h_min_m"]
         self.b2 = 0.5 * self.model.b
@@ -252,6 +253,13 @@ class Transcription:
         # interleave: for k: (j = k, +), (j = k, -), (j = k+1, +), (j = k+1, -)
         g.append(ca.reshape(ca.horzcat(*rows).T, 4 * M, 1))
         f = ca.sum2(fk)
+        # Control-smoothness penalty (transcription.rs rate_penalty), cyclic in k.
+        for j, cj in enumerate(self.rate_coefs):
+            if cj > 0.0:
+                uj = z[[9 * k + 6 + j for k in range(M)]]
+                uj_next = z[[9 * ((k + 1) % M) + 6 + j for k in range(M)]]
+                d = (uj_next - uj) / self.scale[6 + j]
+                f = f + cj * ca.sumsqr(d)
         energy = ca.sum2(e)
         return f, ca.vertcat(*c), ca.vertcat(*g), energy, z[itf]
 
@@ -375,6 +383,12 @@ class Peer:
             "iterations": int(st.get("iter_count", -1)),
             "ipopt_s": wall,
             "cpu_s": cpu,
+            # CasADi's own split: time in the NLP function evaluations (f, g, their
+            # derivatives, the Lagrangian Hessian); the rest is IPOPT + MUMPS.
+            "eval_s": sum(
+                float(st.get(f"t_wall_{k}", 0.0))
+                for k in ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l", "nlp_grad")
+            ),
             "f_scaled": float(f),
             "avg_net_power_w": esp / tf,
             "e_sp_j": esp,
@@ -417,7 +431,7 @@ def run_dynsoar(binary, args, export_path):
 def print_result(r):
     print(
         f"IPOPT {r['preset']:<8} {r['status']:<22} {r['iterations']:4d} it  "
-        f"{r['ipopt_s']:8.3f} s (cpu {r['cpu_s']:.3f} s)  avg net power {r['avg_net_power_w']:+9.4f} W  "
+        f"{r['ipopt_s']:8.3f} s (cpu {r['cpu_s']:.3f} s, evals {r['eval_s']:.3f} s)  avg net power {r['avg_net_power_w']:+9.4f} W  "
         f"E_sp {r['e_sp_j']:+10.3f} J  t_f {r['tf_s']:7.3f} s  violation {r['violation']:.1e}"
     )
 
@@ -493,6 +507,7 @@ def main():
             "ipopt_s_median": median([r["ipopt_s"] for r in rs]),
             "ipopt_s_all": [r["ipopt_s"] for r in rs],
             "cpu_s_median": median([r["cpu_s"] for r in rs]),
+            "eval_s_median": median([r["eval_s"] for r in rs]),
             "avg_net_power_w": rs[0]["avg_net_power_w"],
             "e_sp_j": rs[0]["e_sp_j"],
             "tf_s": rs[0]["tf_s"],
@@ -511,9 +526,11 @@ def main():
             "tf_s": r0["tf_s"],
         }
         d = summary["dynsoar"]
+        cpu = d["process_cpu_s_median"]
+        cpu_txt = "n/a" if math.isnan(cpu) else f"{cpu:.3f} s"
         print(
             f"dynsoar SQP      {d['status'][0]:<22} {d['iterations']:4.0f} it  "
-            f"{d['solve_ms_median'] / 1e3:8.3f} s (cpu {d['process_cpu_s_median']:.3f} s)  avg net power {d['avg_net_power_w']:+9.4f} W  "
+            f"{d['solve_ms_median'] / 1e3:8.3f} s (process cpu {cpu_txt})  avg net power {d['avg_net_power_w']:+9.4f} W  "
             f"E_sp {d['e_sp_j']:+10.3f} J  t_f {d['tf_s']:7.3f} s  (median of {len(rust_runs)})"
         )
         for n in names:
