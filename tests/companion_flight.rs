@@ -1,7 +1,7 @@
 //! The companion flying the optimiser's plan in the paper's dusk scenario against the real
 //! `dynsoar-sitl` at speed-up: it engages, flies at least 20 consecutive cycles without
-//! touching the ground, with the SITL battery's net energy per cycle within 40 % of the
-//! plan's (printed; the issue's 15 % is not reached yet, see the assertion), a change of
+//! touching the ground, with the SITL battery's net energy per cycle within 15 % of the
+//! plan's, a change of
 //! the SITL's wind (`SIM_*` PARAM_SET) is tracked by the estimator and re-planned, and the pilot's LOITER stops the stream within 0.2 s of flight time of the
 //! HEARTBEAT that shows it.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -191,15 +191,13 @@ fn dusk_flight_engages_holds_energy_tracks_wind_change_and_stops_on_loiter() {
         "energy per cycle over 20 cycles: measured {measured:.0} J, planned {planned:.0} J ({:+.0} %)",
         100.0 * (ratio - 1.0)
     );
-    // The issue asks for 15 %. The tracker flies the plan's flight path through the
-    // autopilot's 0.25 s attitude lag; the plan's bank/lift switches between zero-lift arcs
-    // banked toward the sun and wings-level pull-ups every ~0.24 s interval cannot be flown
-    // exactly through that lag, which costs sun and thrust (see the README). The bound
-    // asserted is the one reached, not the one asked for.
+    // The companion plans with the optimiser's control-smoothness penalty
+    // (`[planner] control_rate_weight_w`), so the plan's bank and lift schedule can be flown
+    // through the autopilot's 0.25 s attitude lag, and its prediction holds.
     assert!(planned > 0.0, "the plan predicts no gain: {planned}");
     assert!(
-        (ratio - 1.0).abs() <= 0.40,
-        "measured {measured:.0} J per cycle is not within 40 % of the planned {planned:.0} J"
+        (ratio - 1.0).abs() <= 0.15,
+        "measured {measured:.0} J per cycle is not within 15 % of the planned {planned:.0} J"
     );
 
     // Re-plan after the wind change.

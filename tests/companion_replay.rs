@@ -43,7 +43,8 @@ fn record() -> WarmRecord {
     c.ds.unwrap()
 }
 
-/// The converged plan the companion would fly (a warm re-solve from the shipped cache).
+/// The converged plan the companion would fly: a warm re-solve from the shipped cache with the
+/// shipped planner settings (control-smoothness penalty included).
 fn plan() -> Plan {
     let (afile, sun, _, _) = env();
     let req = PlanRequest {
@@ -53,6 +54,10 @@ fn plan() -> Plan {
         attenuation: 1.0,
         h_clearance_m: 2.5,
         nodes: 40,
+        control_rate_weight_w: dynsoar::config::companion::load_or_default(None)
+            .unwrap()
+            .planner
+            .control_rate_weight_w,
         objective: 0,
         max_iter: 2000,
         deadline: std::time::Instant::now() + std::time::Duration::from_secs(120),
@@ -289,4 +294,61 @@ fn the_tracker_flies_twenty_cycles_through_the_attitude_lag_and_gains_energy() {
     assert!(f.e_sp > 0.0, "no energy gained: {}", f.e_sp);
     // The per-cycle mechanical energy is periodic (what the battery records is E_sp).
     assert!(f.d_mech.abs() < 0.05 * f.e_sp.abs(), "{}", f.d_mech);
+    // The smooth plan is flyable: its prediction holds within the 15 %.
+    let ratio = f.e_sp / p.energy.sp_j();
+    assert!(
+        (ratio - 1.0).abs() <= 0.15,
+        "flown {:.0} J vs planned {:.0} J",
+        f.e_sp,
+        p.energy.sp_j()
+    );
+}
+
+/// Regenerates `params/companion/warm_paper_dusk.json` (run by hand after changing the
+/// planner's settings: `cargo test --release --test companion_replay -- --ignored`): a cold
+/// multistart of the DS cycle and of the no-wind comparison for the dusk case with the
+/// shipped planner settings (M = 40, the shipped smoothness weight, clearance
+/// `h_min + margin + plan_clearance` = 2.5 m).
+#[test]
+#[ignore]
+fn regenerate_warm_cache() {
+    let (afile, sun, _, _) = env();
+    let cfg = dynsoar::config::companion::load_or_default(None).unwrap();
+    let req = PlanRequest {
+        aircraft: afile,
+        wind: WindField::new(WindProfile::PAPER),
+        sun,
+        attenuation: 1.0,
+        h_clearance_m: cfg.envelope.h_min_m
+            + cfg.envelope.h_margin_m
+            + cfg.envelope.plan_clearance_m,
+        nodes: cfg.planner.nodes,
+        control_rate_weight_w: cfg.planner.control_rate_weight_w,
+        objective: 0,
+        max_iter: cfg.planner.max_iter,
+        deadline: std::time::Instant::now() + std::time::Duration::from_secs(600),
+        with_no_wind: true,
+        soc: 0.8,
+        warm: None,
+        warm_no_wind: None,
+    };
+    let out = planner::solve(req);
+    let p = out.plan.expect("cold solve converges");
+    eprintln!(
+        "DS {:.1} W (E_sp {:.0} J), no wind {:?} W",
+        p.avg_net_power_w,
+        p.energy.sp_j(),
+        out.no_wind_power_w
+    );
+    let cache = WarmCache {
+        ds: out.warm.map(|w| w.record()),
+        no_wind: out.warm_no_wind.map(|w| w.record()),
+    };
+    assert!(cache.ds.is_some() && cache.no_wind.is_some());
+    planner::write_cache(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("params/companion/warm_paper_dusk.json"),
+        &cache,
+    )
+    .unwrap();
 }

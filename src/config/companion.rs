@@ -138,6 +138,15 @@ pub struct PlannerFile {
     pub replan_soc: f64,
     /// Shortest interval between two solves, s of flight time. Range 0-600.
     pub min_interval_s: f64,
+    /// Control-smoothness penalty of the optimiser (`ocp.control_rate_weight_w`), W: a few
+    /// watts make the plan's bank and lift smooth enough for an autopilot whose attitude lags
+    /// its commands; 0 is the paper's problem (bang-bang, chattering). Range 0-1000.
+    #[serde(default = "default_control_rate_weight")]
+    pub control_rate_weight_w: f64,
+}
+
+fn default_control_rate_weight() -> f64 {
+    10.0
 }
 
 /// `[tracker]` table: feed-forward from the plan plus these feedback gains.
@@ -317,6 +326,13 @@ impl CompanionFile {
         )?;
         c.range("planner.replan_soc", p.replan_soc, 0.001, 1.0, "")?;
         c.range("planner.min_interval_s", p.min_interval_s, 0.0, 600.0, " s")?;
+        c.range(
+            "planner.control_rate_weight_w",
+            p.control_rate_weight_w,
+            0.0,
+            1000.0,
+            " W",
+        )?;
         let t = &self.tracker;
         c.range(
             "tracker.k_height_per_s2",

@@ -1054,6 +1054,7 @@ impl Companion {
                 + self.params.get("DS_HMARGIN")
                 + env.plan_clearance_m,
             nodes: p.nodes,
+            control_rate_weight_w: p.control_rate_weight_w,
             objective: self.params.get("DS_OBJ") as u8,
             max_iter: p.max_iter,
             deadline: Instant::now() + Duration::from_secs_f64(p.deadline_s),

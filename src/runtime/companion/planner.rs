@@ -27,6 +27,8 @@ pub struct PlanRequest {
     pub h_clearance_m: f64,
     /// Collocation nodes.
     pub nodes: usize,
+    /// Control-smoothness penalty weight, W (`OcpSettings::control_rate_weight_w`).
+    pub control_rate_weight_w: f64,
     /// 0 average power, 1 cycle energy.
     pub objective: u8,
     /// SQP iteration limit.
@@ -186,6 +188,7 @@ pub fn problem(req: &PlanRequest) -> CycleProblem {
     let mut ocp = OcpSettings::for_aircraft(&req.aircraft.aircraft());
     ocp.nodes = req.nodes;
     ocp.h_min_m = req.h_clearance_m;
+    ocp.control_rate_weight_w = req.control_rate_weight_w;
     ocp.objective = if req.objective == 1 {
         Objective::CycleEnergy
     } else {
@@ -291,6 +294,7 @@ mod tests {
             attenuation: 1.0,
             h_clearance_m: 2.5,
             nodes: 30,
+            control_rate_weight_w: 10.0,
             objective: 0,
             max_iter: 200,
             deadline: Instant::now() + std::time::Duration::from_secs_f64(deadline_s),
