@@ -689,6 +689,9 @@ pub struct BenchArgs {
     /// Node count for the robustness grid.
     #[arg(long, default_value_t = 40)]
     pub robustness_nodes: usize,
+    /// Control-smoothness penalty weight, W, for every solve (default 0: the paper's problem).
+    #[arg(long, default_value_t = 0.0, value_name = "W")]
+    pub smooth_w: f64,
 }
 
 /// Run `dynsoar bench optimizer`.
@@ -696,16 +699,20 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
     let ac = aircraft::load_or_default(None)?;
     let env = environment::load_or_default(None)?;
     if let Some(n) = a.robustness {
-        return robustness(n, a.robustness_nodes);
+        return robustness(n, a.robustness_nodes, a.smooth_w);
     }
-    println!("dynsoar bench optimizer: paper dusk case, paper glider (eta_sc*eta_asc = 0.16), h_min = 1 m, single start, 1 thread");
+    if !(a.smooth_w.is_finite() && (0.0..=1000.0).contains(&a.smooth_w)) {
+        anyhow::bail!("--smooth-w must be within 0-1000 W (got {})", a.smooth_w);
+    }
+    println!("dynsoar bench optimizer: paper dusk case, paper glider (eta_sc*eta_asc = 0.16), h_min = 1 m, single start, 1 thread, smoothness penalty {} W", a.smooth_w);
     println!(
-        "{:>5} {:>10} {:>6} {:>7} {:>10} {:>10} {:>6} {:>9} {:>9}",
-        "M", "cold ms", "iter", "QP %", "status", "warm ms", "iter", "status", "P_avg W"
+        "{:>5} {:>10} {:>6} {:>8} {:>7} {:>10} {:>10} {:>6} {:>9} {:>9}",
+        "M", "cold ms", "iter", "ms/iter", "QP %", "status", "warm ms", "iter", "status", "P_avg W"
     );
     for &m in &a.nodes {
         let mut ocp = dynsoar::optim::OcpSettings::for_aircraft(&ac.aircraft());
         ocp.nodes = m;
+        ocp.control_rate_weight_w = a.smooth_w;
         let p = problem_from_files(&ac, &env, ocp);
         let sqp = SqpSettings {
             multistart: false,
@@ -718,10 +725,11 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
         );
         let warm = solve_cycle(&p2, &sqp, Some(&cold))?;
         println!(
-            "{:>5} {:>10.0} {:>6} {:>7.1} {:>10} {:>10.0} {:>6} {:>9} {:>9.2}",
+            "{:>5} {:>10.0} {:>6} {:>8.1} {:>7.1} {:>10} {:>10.0} {:>6} {:>9} {:>9.2}",
             m,
             cold.solve_ms,
             cold.iterations,
+            cold.solve_ms / cold.iterations.max(1) as f64,
             100.0 * cold.qp_ms / cold.solve_ms.max(1e-9),
             cold.status.as_str(),
             warm.solve_ms,
@@ -733,7 +741,7 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn robustness(n: usize, nodes: usize) -> anyhow::Result<()> {
+fn robustness(n: usize, nodes: usize, smooth_w: f64) -> anyhow::Result<()> {
     use rayon::prelude::*;
     let grid = dynsoar::optim::robust::grid(n);
     let bar = indicatif::ProgressBar::new(n as u64);
@@ -741,7 +749,7 @@ fn robustness(n: usize, nodes: usize) -> anyhow::Result<()> {
     let res: Vec<(bool, String)> = grid
         .par_iter()
         .map(|&(hour, vr, pexp, hmin, i1)| {
-            let r = dynsoar::optim::robust::case(hour, vr, pexp, hmin, i1, nodes);
+            let r = dynsoar::optim::robust::case_with(hour, vr, pexp, hmin, i1, nodes, smooth_w);
             bar.inc(1);
             r
         })
@@ -754,7 +762,7 @@ fn robustness(n: usize, nodes: usize) -> anyhow::Result<()> {
         }
     }
     println!(
-        "robustness: {ok}/{n} converged ({:.1} %), M = {nodes}, {:.0} s wall",
+        "robustness: {ok}/{n} converged ({:.1} %), M = {nodes}, smoothness {smooth_w} W, {:.0} s wall",
         100.0 * ok as f64 / n as f64,
         t0.elapsed().as_secs_f64()
     );

@@ -35,7 +35,7 @@ pub fn grid(n: usize) -> Vec<(f64, f64, f64, f64, bool)> {
         .collect()
 }
 
-/// One case at day 180, 45 deg N, `H_R = 20 m`: (converged, description).
+/// One case of the paper's problem (no smoothness penalty); see [`case_with`].
 pub fn case(
     hour: f64,
     vr: f64,
@@ -43,6 +43,19 @@ pub fn case(
     hmin: f64,
     i1_553: bool,
     nodes: usize,
+) -> (bool, String) {
+    case_with(hour, vr, pexp, hmin, i1_553, nodes, 0.0)
+}
+
+/// One case at day 180, 45 deg N, `H_R = 20 m`: (converged, description).
+pub fn case_with(
+    hour: f64,
+    vr: f64,
+    pexp: f64,
+    hmin: f64,
+    i1_553: bool,
+    nodes: usize,
+    smooth_w: f64,
 ) -> (bool, String) {
     let text = if i1_553 {
         aircraft::PAPER_GLIDER_I1_TOML
@@ -55,6 +68,7 @@ pub fn case(
     let mut ocp = OcpSettings::for_aircraft(&ac.aircraft());
     ocp.nodes = nodes;
     ocp.h_min_m = hmin;
+    ocp.control_rate_weight_w = smooth_w;
     let wind = WindField::new(WindProfile::PowerLaw {
         v_ref_mps: vr,
         h_ref_m: 20.0,
