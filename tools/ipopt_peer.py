@@ -526,6 +526,13 @@ def main():
             "tf_s": r0["tf_s"],
         }
         d = summary["dynsoar"]
+        starts = r0.get("starts", [])
+        if len(starts) > 1:
+            print(
+                "note: dynsoar's first start did not converge; it used fallbacks ("
+                + ", ".join(f"{x['label']}: {x['status']}" for x in starts)
+                + "), so its result need not come from z0"
+            )
         cpu = d["process_cpu_s_median"]
         cpu_txt = "n/a" if math.isnan(cpu) else f"{cpu:.3f} s"
         print(
