@@ -187,7 +187,7 @@ fn default_attitude_tau() -> f64 {
     0.25
 }
 fn default_k_heading() -> f64 {
-    0.3
+    0.05
 }
 fn default_phase_slew() -> f64 {
     0.02

@@ -83,7 +83,7 @@ impl Gains {
             k_energy_per_s: 0.3,
             max_cl_correction: 0.6,
             attitude_tau_s: 0.25,
-            k_heading_per_s: 0.3,
+            k_heading_per_s: 0.05,
             phase_slew: 0.02,
             free_roll_cl: 1.0,
             rate_window_s: 0.12,
