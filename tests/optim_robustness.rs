@@ -3,7 +3,8 @@
 //!
 //! The full 200-condition grid at M = 40 takes about 17 min of CPU on this 2-core machine, far
 //! over the test budget, so this test runs the first 16 conditions of the same grid at M = 24
-//! in parallel and asserts the rate measured for that subset (13/16 when written). The full-grid rate is measured
+//! in parallel and asserts a floor just under the rate measured for that subset (14/16 with the
+//! distinct grid). The full-grid rate is measured
 //! by `dynsoar bench optimizer --robustness 200` and reported in the README.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
@@ -25,5 +26,5 @@ fn robustness_subset_converges_from_the_default_guess() {
     let rate = ok as f64 / n as f64;
     println!("robustness subset: {ok}/{n} = {:.1} %", 100.0 * rate);
     // Honest floor: what this implementation reaches (the issue asks for 99 %).
-    assert!(rate >= 0.75, "only {ok}/{n} converged");
+    assert!(rate >= 0.8, "only {ok}/{n} converged");
 }

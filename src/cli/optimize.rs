@@ -677,7 +677,7 @@ fn plot(path: &std::path::Path, p: &CycleProblem, s: &CycleSolution) -> anyhow::
 /// Benchmark arguments.
 #[derive(clap::Args, Debug)]
 #[command(
-    after_help = "Prints, per node count: cold single-start solve time (one thread), warm re-solve\ntime after a 0.5 m/s change of V_R, SQP iterations and the QP share of the time.\nWith --robustness N: N conditions of the robustness grid at --robustness-nodes."
+    after_help = "Prints, per node count: cold single-start solve time (one thread), warm re-solve\ntime after a 0.5 m/s change of V_R, SQP iterations (all starts, fallbacks included) and\nthe QP share of the time.\nWith --robustness N: N conditions of the robustness grid at --robustness-nodes."
 )]
 pub struct BenchArgs {
     /// Node counts.
@@ -728,8 +728,8 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
             "{:>5} {:>10.0} {:>6} {:>8.1} {:>7.1} {:>10} {:>10.0} {:>6} {:>9} {:>9.2}",
             m,
             cold.solve_ms,
-            cold.iterations,
-            cold.solve_ms / cold.iterations.max(1) as f64,
+            total_iterations(&cold),
+            cold.solve_ms / total_iterations(&cold).max(1) as f64,
             100.0 * cold.qp_ms / cold.solve_ms.max(1e-9),
             cold.status.as_str(),
             warm.solve_ms,
@@ -739,6 +739,15 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+/// SQP iterations over every start a solve ran (the fallbacks included).
+fn total_iterations(s: &dynsoar::optim::CycleSolution) -> usize {
+    s.starts
+        .iter()
+        .map(|r| r.iterations)
+        .sum::<usize>()
+        .max(s.iterations)
 }
 
 fn robustness(n: usize, nodes: usize, smooth_w: f64) -> anyhow::Result<()> {
