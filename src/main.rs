@@ -45,7 +45,29 @@ enum Command {
     Bench(cli::bench::Command),
 }
 
+/// Exit status of a process killed by SIGPIPE (128 + 13), what `yes | head` reports.
+const EXIT_BROKEN_PIPE: i32 = 141;
+
+/// Standard output closed by the reader (`dynsoar ... | head`): Rust ignores SIGPIPE, so
+/// `println!` would panic; end quietly with the SIGPIPE status instead, like other Unix tools.
+fn quiet_broken_pipe() {
+    let default = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let p = info.payload();
+        let msg = p
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| p.downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if msg.contains("Broken pipe") {
+            std::process::exit(EXIT_BROKEN_PIPE);
+        }
+        default(info);
+    }));
+}
+
 fn main() -> std::process::ExitCode {
+    quiet_broken_pipe();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Sun(a) => cli::sun::run(a),

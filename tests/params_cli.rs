@@ -211,3 +211,34 @@ fn sun_json_from_spa_and_paper_model() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("ISO 8601"));
 }
+
+#[test]
+fn a_closed_stdout_ends_quietly_instead_of_panicking() {
+    use std::process::{Command, Stdio};
+    let mut child = Command::new(env!("CARGO_BIN_EXE_dynsoar"))
+        .args([
+            "sun",
+            "--model",
+            "paper",
+            "--lat",
+            "45",
+            "--day",
+            "180",
+            "--solar-time",
+            "12:00",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Close the reading end before the first line is written (`dynsoar ... | head -0`).
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "stderr: {err}");
+    assert!(
+        out.status.success() || out.status.code() == Some(141),
+        "status {:?}, stderr {err}",
+        out.status
+    );
+}
