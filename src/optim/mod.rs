@@ -602,7 +602,7 @@ fn finish(tr: &transcription::Transcription, r: &sqp::SqpResult, label: &str) ->
         min_clearance_m: clear,
         h_min_m: tr.problem.ocp.h_min_m,
         iterations: r.iterations,
-        solve_ms: 0.0,
+        solve_ms: r.total_ms,
         qp_ms: r.qp_ms,
         kkt_residual: r.kkt,
         feas_residual: r.feas,
@@ -615,7 +615,7 @@ fn finish(tr: &transcription::Transcription, r: &sqp::SqpResult, label: &str) ->
             avg_net_power_w: avg,
             e_sp_j: energy.sp_j(),
             iterations: r.iterations,
-            solve_ms: 0.0,
+            solve_ms: r.total_ms,
         }],
         multipliers: r.mult.clone(),
     }

@@ -47,6 +47,8 @@ pub struct SqpResult {
     pub qp_ms: f64,
     /// Time in function and derivative evaluation, ms.
     pub eval_ms: f64,
+    /// Wall time of the whole run, ms.
+    pub total_ms: f64,
     /// Final stationarity residual.
     pub kkt: f64,
     /// Final violation.
@@ -490,6 +492,7 @@ pub fn solve(
     warm_mult: Option<&Multipliers>,
     set: &SqpSettings,
 ) -> Result<SqpResult, OptimError> {
+    let t_run = Instant::now();
     let n = tr.n();
     if z0.len() != n {
         return Err(OptimError::Dimension(format!(
@@ -850,6 +853,7 @@ pub fn solve(
         iterations,
         qp_ms,
         eval_ms,
+        total_ms: t_run.elapsed().as_secs_f64() * 1e3,
         kkt,
         feas,
         mult,
