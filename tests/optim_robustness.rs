@@ -17,7 +17,7 @@ fn robustness_subset_converges_from_the_default_guess() {
     let grid = robust::grid(n);
     let res: Vec<(bool, String)> = grid
         .par_iter()
-        .map(|&(h, v, p, hm, i1)| robust::case(h, v, p, hm, i1, 24))
+        .map(|&(h, v, p, hm, i1)| robust::case(h, v, p, hm, i1, 24, 0.0))
         .collect();
     let ok = res.iter().filter(|r| r.0).count();
     for r in res.iter().filter(|r| !r.0) {

@@ -214,8 +214,8 @@ fn sun_json_from_spa_and_paper_model() {
 
 #[test]
 fn a_closed_stdout_ends_quietly_instead_of_panicking() {
-    use std::process::{Command, Stdio};
-    let mut child = Command::new(env!("CARGO_BIN_EXE_dynsoar"))
+    use std::process::Stdio;
+    let mut child = dynsoar()
         .args([
             "sun",
             "--model",

@@ -758,7 +758,7 @@ fn robustness(n: usize, nodes: usize, smooth_w: f64) -> anyhow::Result<()> {
     let res: Vec<(bool, String)> = grid
         .par_iter()
         .map(|&(hour, vr, pexp, hmin, i1)| {
-            let r = dynsoar::optim::robust::case_with(hour, vr, pexp, hmin, i1, nodes, smooth_w);
+            let r = dynsoar::optim::robust::case(hour, vr, pexp, hmin, i1, nodes, smooth_w);
             bar.inc(1);
             r
         })

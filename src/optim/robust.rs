@@ -35,20 +35,9 @@ pub fn grid(n: usize) -> Vec<(f64, f64, f64, f64, bool)> {
         .collect()
 }
 
-/// One case of the paper's problem (no smoothness penalty); see [`case_with`].
+/// One case at day 180, 45 deg N, `H_R = 20 m`, with the control-smoothness penalty
+/// `smooth_w` (0 = the paper's problem): (converged, description).
 pub fn case(
-    hour: f64,
-    vr: f64,
-    pexp: f64,
-    hmin: f64,
-    i1_553: bool,
-    nodes: usize,
-) -> (bool, String) {
-    case_with(hour, vr, pexp, hmin, i1_553, nodes, 0.0)
-}
-
-/// One case at day 180, 45 deg N, `H_R = 20 m`: (converged, description).
-pub fn case_with(
     hour: f64,
     vr: f64,
     pexp: f64,
