@@ -137,6 +137,13 @@ impl CycleProblem {
         p
     }
 
+    /// A copy with another clearance `h_min` (eq. 36), m.
+    pub fn with_h_min(&self, h_min_m: f64) -> CycleProblem {
+        let mut p = self.clone();
+        p.ocp.h_min_m = h_min_m;
+        p
+    }
+
     /// The same problem with the wind's reference speed scaled by `factor`.
     pub fn with_wind_scaled(&self, factor: f64) -> CycleProblem {
         let mut p = self.clone();
@@ -497,8 +504,9 @@ pub fn solve_cycle(
     }
     // Fallbacks when no start converged (no hand-tuning), each only while nothing has: the
     // multistart's other starts one by one (a single-start solve tried only the first), then
-    // continuation from half the wind (a weaker gradient is easier), then the remaining
-    // iterations from the best point.
+    // continuation from half the wind (a weaker gradient is easier), then continuation from a
+    // raised clearance (3 max(h_min, 0.5 m): the near-ground shear is the hardest part), then
+    // the remaining iterations from the best point.
     if !sqp.multistart {
         for g in guess::default_starts(problem, true).iter().skip(1) {
             if sols.iter().any(|s| s.converged) || past(sqp.deadline) {
@@ -518,6 +526,22 @@ pub fn solve_cycle(
             let z0 = guess::resample(&tr, &ws)?;
             let r = sqp::solve(&tr, z0, None, sqp)?;
             sols.push(finish(&tr, &r, &format!("{} via half wind", g.label)));
+        }
+    }
+    if !sols.iter().any(|s| s.converged) && !past(sqp.deadline) {
+        // Continuation in the clearance: strong shear close to the ground (a small power-law
+        // exponent with a small h_min) is the hardest case; a cycle with a higher floor is
+        // solved first and then lowered to the asked h_min.
+        let g = &starts[0];
+        let high = problem.with_h_min(problem.ocp.h_min_m.max(0.5) * 3.0);
+        let tr = transcription::Transcription::new(&high, g.turn_sign);
+        let r = sqp::solve(&tr, guess::circle(&tr, g), None, sqp)?;
+        let hs = finish(&tr, &r, "raised floor");
+        if !past(sqp.deadline) && hs.feas_residual < 1e-3 {
+            let tr = transcription::Transcription::new(problem, g.turn_sign);
+            let z0 = guess::resample(&tr, &hs)?;
+            let r = sqp::solve(&tr, z0, None, sqp)?;
+            sols.push(finish(&tr, &r, &format!("{} via raised floor", g.label)));
         }
     }
     if !sols.iter().any(|s| s.converged) && !past(sqp.deadline) {

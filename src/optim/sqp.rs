@@ -10,13 +10,21 @@
 //! from exact stage-wise 10 x 10 blocks (second-order dual numbers through RK4 and eq. 7) plus
 //! the clearance rows' curvature, each block made positive semidefinite by clipping its
 //! negative eigenvalues to 0; `delta` is a proximal term adapted to the line search (large
-//! after short steps, small after full steps).
+//! after short steps, small after full steps). `t_f` is kept out of the clipping: its cross
+//! terms are dropped and its curvature is the exact sum over the stages (floored at 1e-4),
+//! because every block clipped with its `t_f` row adds a positive part the other stages no
+//! longer cancel, and the `M`-fold over-stated `t_f` curvature made the iterate creep toward
+//! a `t_f` bound (5 of the 7 failures of the robustness grid; `DYNSOAR_TF_CLIP=1` restores
+//! the old form for comparison).
 //!
 //! Globalisation: a filter line search (Fletcher-Leyffer, in the simplified form of
 //! Waechter-Biegler) on the pair (l1 constraint violation, objective), with an Armijo
 //! condition on the objective when the step is an "f-type" step; it does not suffer the
-//! Maratos effect of an l1 merit near the solution. When the linearised constraints are
-//! inconsistent the elastic QP (Sl1QP: slacks on every row, penalised) gives the step.
+//! Maratos effect of an l1 merit near the solution. f-type steps need a small current
+//! violation (`<= 1e-4 max(1, theta_0)`, Waechter-Biegler's switching condition); no trial
+//! point may exceed `1e4 max(1, theta_0)` (IPOPT's value; 10 was tried and lost two grid
+//! cases). When the linearised constraints are inconsistent the elastic QP (Sl1QP: slacks on
+//! every row, penalised) gives the step.
 //!
 //! Termination (all in scaled variables and rows): constraint violation `<= tol_feas`,
 //! and the Lagrangian stationarity `|grad f + J^T mult|_inf` and the complementarity
@@ -318,6 +326,8 @@ fn p_values(tr: &Transcription, z: &[f64], pt: &Point, lam: &[f64], delta: f64) 
     let mut vals = Vec::new();
     let b2 = 0.5 * tr.problem.model.aircraft.wing_span_m;
     let off = if tr.monotone() { tr.m } else { 0 };
+    let tf_drop = std::env::var_os("DYNSOAR_TF_CLIP").is_none();
+    let mut tf_sum = 0.0;
     for k in 0..tr.m {
         let mut h = pt.stages[k].hess.unwrap_or([[0.0; NW]; NW]);
         // Clearance curvature: -lambda g'' with g = (h + sigma b2 sin mu - hmin)/D_h.
@@ -332,15 +342,33 @@ fn p_values(tr: &Transcription, z: &[f64], pt: &Point, lam: &[f64], delta: f64) 
                 h[r][q] *= d[var(tr, k, r)] * d[var(tr, k, q)];
             }
         }
-        let hc = clip_psd(&h);
+        let hc = if tf_drop {
+            // t_f apart: its cross terms dropped and its curvature summed over the stages
+            // before any clipping (below). Clipping every block with its t_f row would add
+            // M positive parts in t_f that the stages' negative parts no longer cancel: the
+            // over-stated t_f curvature made the iterate creep toward a t_f bound.
+            tf_sum += h[9][9];
+            let mut h9 = h;
+            for r in 0..NW {
+                h9[r][9] = 0.0;
+                h9[9][r] = 0.0;
+            }
+            clip_psd(&h9)
+        } else {
+            clip_psd(&h)
+        };
         for q in 0..NW {
             for r in 0..=q {
                 vals.push(hc[r][q]);
             }
         }
     }
-    for _ in 0..tr.n() {
-        vals.push(delta);
+    for j in 0..tr.n() {
+        if tf_drop && j == tr.itf() {
+            vals.push(delta + tf_sum.max(1e-4));
+        } else {
+            vals.push(delta);
+        }
     }
     // Control-smoothness penalty: c (zeta_b - zeta_a)^2 has Hessian 2c [[1, -1], [-1, 1]].
     let rc = tr.rate_coefs();
@@ -540,6 +568,7 @@ pub fn solve(
     let mut cached: Option<DefaultSolver<f64>> = None;
     let fresh_qp = std::env::var_os("DYNSOAR_FRESH_QP").is_some();
     let theta0 = l1_violation(&pt.c, &pt.g);
+
     let mut status = SolveStatus::MaxIterations;
     let mut kkt = f64::INFINITY;
     let mut feas;
@@ -577,6 +606,9 @@ pub fn solve(
                 match up {
                     Ok(()) => {
                         sv.solve();
+                        if trace {
+                            eprintln!("   qp: {} interior-point iterations", sv.info.iterations);
+                        }
                         Ok((
                             sv.solution.status,
                             sv.solution.x.clone(),
@@ -612,6 +644,15 @@ pub fn solve(
                     elastic = true;
                 }
                 SolverStatus::MaxTime => break,
+                _ if cached.is_some() => {
+                    // The cached solver keeps the equilibration of its first QP; after a
+                    // large step that scaling can stall it (one interior-point iteration):
+                    // set up a fresh one before regularising more.
+                    if trace {
+                        eprintln!("   qp {last_status:?} with the cached solver: new set-up");
+                    }
+                    cached = None;
+                }
                 _ => delta = (delta * 10.0).max(1e-3),
             }
         }
@@ -723,6 +764,7 @@ pub fn solve(
         let te = Instant::now();
         let gd = q.iter().zip(&d).map(|(a, b)| a * b).sum::<f64>();
         let theta_max = 1e4 * theta0.max(1.0);
+        let theta_min = 1e-4 * theta0.max(1.0);
         while alpha >= 1e-5 {
             let zt: Vec<f64> = (0..n).map(|j| z[j] + alpha * d[j] * tr.scale[j]).collect();
             let (ft, ct, gt) = tr.eval(&zt);
@@ -735,7 +777,7 @@ pub fn solve(
             } else if filter.iter().any(|&(th, fv)| tht >= th && ft >= fv) {
                 false
             } else {
-                let f_type = gd < 0.0 && alpha * (-gd) > viol.powf(1.1);
+                let f_type = gd < 0.0 && viol <= theta_min && alpha * (-gd) > viol.powf(1.1);
                 if f_type {
                     ft <= pt.f + 1e-4 * alpha * gd
                 } else {
