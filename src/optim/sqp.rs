@@ -242,7 +242,6 @@ fn qp_a_b(tr: &Transcription, lay: &QpLayout, z: &[f64], pt: &Point) -> (Vec<f64
     let m = tr.m;
     let d = &tr.scale;
     let mut a = Vec::with_capacity(lay.trip.len());
-    let mut b = Vec::with_capacity(lay.n_rows);
     for k in 0..m {
         let st = &pt.stages[k];
         for i in 0..6 {
@@ -258,9 +257,6 @@ fn qp_a_b(tr: &Transcription, lay: &QpLayout, z: &[f64], pt: &Point) -> (Vec<f64
     }
     for _ in 0..3 {
         a.push(1.0);
-    }
-    for v in &pt.c {
-        b.push(-v);
     }
     let s = tr.turn_sign;
     if tr.monotone() {
@@ -280,20 +276,30 @@ fn qp_a_b(tr: &Transcription, lay: &QpLayout, z: &[f64], pt: &Point) -> (Vec<f64
             a.push(dmu);
         }
     }
-    for v in &pt.g {
-        b.push(*v);
-    }
-    for &j in &lay.bound_up {
+    for _ in &lay.bound_up {
         a.push(1.0);
+    }
+    for _ in &lay.bound_lo {
+        a.push(-1.0);
+    }
+    // The layout pushes the clearance pairs as (h_k,+), (h_k,-), (h_k1,+), (h_k1,-) and the
+    // loop above emits (+, -) twice, matching it.
+    (a, qp_b(tr, lay, z, &pt.c, &pt.g))
+}
+
+/// The QP's right-hand side `b` for rows `c`, `g` at `z` (same row order as [`qp_a_b`]).
+fn qp_b(tr: &Transcription, lay: &QpLayout, z: &[f64], c: &[f64], g: &[f64]) -> Vec<f64> {
+    let d = &tr.scale;
+    let mut b = Vec::with_capacity(lay.n_rows);
+    b.extend(c.iter().map(|v| -v));
+    b.extend_from_slice(g);
+    for &j in &lay.bound_up {
         b.push(((tr.ub[j] - z[j]) / d[j]).max(0.0));
     }
     for &j in &lay.bound_lo {
-        a.push(-1.0);
         b.push(((z[j] - tr.lb[j]) / d[j]).max(0.0));
     }
-    // Fix the order of the clearance pairs: the layout pushes (h_k,+), (h_k,-), (h_k1,+),
-    // (h_k1,-) and the loop above emits (+, -) twice, matching it.
-    (a, b)
+    b
 }
 
 fn p_layout(tr: &Transcription) -> Vec<(usize, usize)> {
@@ -565,6 +571,14 @@ pub fn solve(
     let use_merit = std::env::var_os("DYNSOAR_MERIT").is_some();
     let mut filter: Vec<(f64, f64)> = Vec::new();
     let mut prev_d = vec![0.0; n];
+    let mut prev_full = false;
+    let soc_on = std::env::var_os("DYNSOAR_NO_SOC").is_none();
+    let mut soc_qps = 0usize;
+    let rate_entries = if tr.rate_coefs().iter().any(|v| *v > 0.0) {
+        9 * tr.m
+    } else {
+        0
+    };
     let mut cached: Option<DefaultSolver<f64>> = None;
     let fresh_qp = std::env::var_os("DYNSOAR_FRESH_QP").is_some();
     let theta0 = l1_violation(&pt.c, &pt.g);
@@ -589,9 +603,11 @@ pub fn solve(
         let mut sol = None;
         let mut last_status = SolverStatus::Unsolved;
         let mut elastic = false;
+        let mut last_p: Vec<f64> = Vec::new();
         for _attempt in 0..4 {
             let p_vals = p_values(tr, &z, &pt, &lam, delta);
             let p_mat = p_pat.matrix(&p_vals);
+            last_p = p_vals;
             let tq = Instant::now();
             let r = if elastic {
                 let nu_e = (10.0 * nu).max(100.0);
@@ -760,6 +776,7 @@ pub fn solve(
             .max(phi0);
         let dphi = q.iter().zip(&d).map(|(a, b)| a * b).sum::<f64>() - nu * viol;
         let mut alpha = 1.0;
+        let mut soc_len = 0.0;
         let mut accepted = None;
         let te = Instant::now();
         let gd = q.iter().zip(&d).map(|(a, b)| a * b).sum::<f64>();
@@ -811,6 +828,73 @@ pub fn solve(
                         }
                     }
                 }
+                // Extrapolation with a second-order correction: in the linearly converging
+                // tail (full steps along a persistent direction) a longer step along `d`
+                // leaves the constraints' curvature as violation; one more QP with the same
+                // matrices (and a unit proximal term) projects it back, and the point is taken
+                // when it beats the full step.
+                let persistent = {
+                    let dot: f64 = d.iter().zip(&prev_d).map(|(a, b)| a * b).sum();
+                    let n1: f64 = d.iter().map(|a| a * a).sum::<f64>().sqrt();
+                    let n2: f64 = prev_d.iter().map(|a| a * a).sum::<f64>().sqrt();
+                    dot > 0.9 * n1 * n2 && n2 > 0.0
+                };
+                if soc_on && alpha == 1.0 && prev_full && persistent && !use_merit && gd < 0.0 {
+                    if let Some(sv) = cached.as_mut() {
+                        let mut p_soc = last_p.clone();
+                        let nd = p_soc.len() - n - rate_entries;
+                        for v in p_soc.iter_mut().skip(nd).take(n) {
+                            *v += 1.0;
+                        }
+                        let p_soc_mat = p_pat.matrix(&p_soc);
+                        let zero_q = vec![0.0; n];
+                        let mut a2 = 2.0;
+                        while a2 <= 16.0 {
+                            let z2: Vec<f64> = (0..n)
+                                .map(|j| (z[j] + a2 * d[j] * tr.scale[j]).clamp(tr.lb[j], tr.ub[j]))
+                                .collect();
+                            let (_, c2, g2) = tr.eval(&z2);
+                            let b2 = qp_b(tr, &lay, &z2, &c2, &g2);
+                            let tq = Instant::now();
+                            let up = sv
+                                .update_P(&p_soc_mat.nzval)
+                                .and_then(|_| sv.update_q(&zero_q))
+                                .and_then(|_| sv.update_b(&b2));
+                            if up.is_err() {
+                                break;
+                            }
+                            sv.solve();
+                            qp_ms += tq.elapsed().as_secs_f64() * 1e3;
+                            soc_qps += 1;
+                            if !matches!(
+                                sv.solution.status,
+                                SolverStatus::Solved | SolverStatus::AlmostSolved
+                            ) {
+                                break;
+                            }
+                            let z3: Vec<f64> = (0..n)
+                                .map(|j| {
+                                    (z2[j] + sv.solution.x[j] * tr.scale[j])
+                                        .clamp(tr.lb[j], tr.ub[j])
+                                })
+                                .collect();
+                            let (f3, c3, g3) = tr.eval(&z3);
+                            let th3 = l1_violation(&c3, &g3);
+                            let filt_ok = !filter.iter().any(|&(th, fv)| th3 >= th && f3 >= fv);
+                            if f3.is_finite()
+                                && f3 < best.1
+                                && filt_ok
+                                && th3 <= best.2.max(viol).max(1e-6)
+                            {
+                                best = (z3, f3, th3);
+                                soc_len = a2;
+                                a2 *= 2.0;
+                            } else {
+                                break;
+                            }
+                        }
+                    }
+                }
                 accepted = Some(best.0);
                 break;
             }
@@ -821,13 +905,17 @@ pub fn solve(
             let dot: f64 = d.iter().zip(&prev_d).map(|(a, b)| a * b).sum();
             let n1: f64 = d.iter().map(|a| a * a).sum::<f64>().sqrt();
             let n2: f64 = prev_d.iter().map(|a| a * a).sum::<f64>().sqrt();
-            eprintln!("   cos(d, d_prev) {:.3}", dot / (n1 * n2 + 1e-300));
-            prev_d.clone_from(&d);
+            eprintln!(
+                "   cos(d, d_prev) {:.3}, corrected extrapolation x{soc_len} ({soc_qps} QPs so far)",
+                dot / (n1 * n2 + 1e-300)
+            );
             eprintln!(
                 "it {it:3} f {:+.6} viol {:.2e} kkt {:.2e} (stat {:.2e} comp {:.2e}) |d| {:.2e} alpha {:.3e} delta {:.1e} nu {:.2e}",
                 pt.f, feas, kkt, stat_inf, comp, step_inf, alpha, delta, nu
             );
         }
+        prev_d.clone_from(&d);
+        prev_full = accepted.is_some() && alpha >= 1.0;
         let Some(zt) = accepted else {
             if step_inf < 1e-10 && feas <= set.tol_feas * 10.0 {
                 // Nothing left to gain; stationary within the QP's accuracy.
