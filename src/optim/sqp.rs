@@ -26,6 +26,13 @@
 //! cases). When the linearised constraints are inconsistent the elastic QP (Sl1QP: slacks on
 //! every row, penalised) gives the step.
 //!
+//! Tail acceleration: the clipped Hessian over-states curvature, so near a solution the full
+//! steps shrink linearly along a persistent direction. When the last step was full and the new
+//! QP direction is within about 25 deg of it, steps 2, 4, 8, 16 times longer are tried, each
+//! projected back onto the linearised constraints by one more QP with the same matrices (a
+//! unit proximal term and no gradient, a second-order correction), while the result beats the
+//! full step and passes the filter (`DYNSOAR_NO_SOC=1` turns it off for comparison).
+//!
 //! Termination (all in scaled variables and rows): constraint violation `<= tol_feas`,
 //! and the Lagrangian stationarity `|grad f + J^T mult|_inf` and the complementarity
 //! `max |lambda_i g_i|`, both divided by `s_d = max(1, |mult|_inf / 100)`, `<= tol_kkt`.
