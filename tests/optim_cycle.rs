@@ -143,17 +143,14 @@ fn no_wind_no_sun_gives_the_minimum_power_steady_level_turn() {
     ocp.nodes = 30;
     let p = problem_with_sun(&ac, WindField::new(WindProfile::Calm), &Sun::NONE, 1.0, ocp);
     assert_eq!(p.i1_w, 0.0);
-    // The height is a free direction here (no wind): the tail converges slowly, so allow more
-    // iterations; the test asserts feasibility and the value, and prints the status.
-    let sqp = SqpSettings {
-        max_iter: 400,
-        ..single()
-    };
-    let s = solve_cycle(&p, &sqp, None).unwrap();
+    // The height is a free direction here (no wind). Until session 3 (t_f kept out of the
+    // per-block clipping) this stopped at the iteration limit; now it must converge.
+    let s = solve_cycle(&p, &single(), None).unwrap();
     println!(
         "status {:?} after {} iterations, KKT {:.1e}",
         s.status, s.iterations, s.kkt_residual
     );
+    assert!(s.converged, "status {:?}", s.status);
     assert!(s.feas_residual < 1e-5, "violation {}", s.feas_residual);
     let p_turn = steady_turn_power_w(&p);
     let p_opt = -s.avg_net_power_w;
