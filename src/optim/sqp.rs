@@ -446,6 +446,12 @@ fn qp_settings(deadline: Option<Instant>) -> DefaultSettings<f64> {
         let rem = dl.saturating_duration_since(Instant::now()).as_secs_f64();
         settings.time_limit = rem.max(1e-3);
     }
+    // Iterative refinement of the KKT solves to 1e-10 instead of Clarabel's 1e-13: the
+    // triangular solves of the refinement were about a quarter of the run time; measured,
+    // 11 % less time per SQP iteration at M = 100, the same iterations and objective, and the
+    // robustness grid unchanged (195/200).
+    settings.iterative_refinement_reltol = 1e-10;
+    settings.iterative_refinement_abstol = 1e-11;
     settings
 }
 
