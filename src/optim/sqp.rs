@@ -740,6 +740,21 @@ pub fn solve(
                 }
             });
             eprintln!("   max mult row {jz} ({vz:.3e}) of ne {ne} ni {ni}");
+            let (kh, hmin) = (0..=tr.m).fold((0, f64::INFINITY), |a, k| {
+                let h = z[tr.ix(k) + 3];
+                if h < a.1 {
+                    (k, h)
+                } else {
+                    a
+                }
+            });
+            let gmin = pt.g.iter().copied().fold(f64::INFINITY, f64::min);
+            eprintln!(
+                "   lowest node {kh} at h {hmin:.3} m (V {:.2}, gamma {:.3}), min ineq row {gmin:.2e}, t_f {:.2}",
+                z[tr.ix(kh)],
+                z[tr.ix(kh) + 2],
+                z[tr.itf()]
+            );
             eprintln!(
                 "   max stat at var {} (k {} j {}), max step at var {} (k {} j {})",
                 jm,
