@@ -236,38 +236,52 @@ impl<'a> Transcription<'a> {
     /// Stage values, first derivatives and the Hessian of the stage Lagrangian
     /// `f_k - sum_i y_i F_i / D_x,i` (second-order duals). `y` are the defect multipliers of
     /// this interval.
+    ///
+    /// Eq. 7 does not depend on the horizontal position (the wind depends on `h` only), so
+    /// `x_end = x_0 + dx(...)`, `y_end = y_0 + dy(...)` and nothing else depends on `x_0, y_0`:
+    /// the duals carry the other 8 stage variables only (64 instead of 100 second
+    /// derivatives), and the position columns are filled in exactly.
     pub fn stage_hess(&self, w: &[f64; NW], y: &[f64; 6]) -> StageEval {
-        let wd: [Dual2SVec64<NW>; NW] = std::array::from_fn(|i| {
-            Dual2SVec64::new(
-                w[i],
-                Derivative::derivative_generic(nalgebra::U1, nalgebra::Const::<NW>, i),
-                Derivative::none(),
-            )
-        });
+        /// Stage variables other than `x_0` (4) and `y_0` (5).
+        const ACTIVE: [usize; 8] = [0, 1, 2, 3, 6, 7, 8, 9];
+        const NA: usize = 8;
+        let c = nalgebra::Const::<NA>;
+        let wd: [Dual2SVec64<NA>; NW] =
+            std::array::from_fn(|i| match ACTIVE.iter().position(|&a| a == i) {
+                Some(p) => Dual2SVec64::new(
+                    w[i],
+                    Derivative::derivative_generic(nalgebra::U1, c, p),
+                    Derivative::none(),
+                ),
+                None => Dual2SVec64::from_re(w[i]),
+            });
         let (xe, e, obj) = self.stage_generic(&wd);
         let mut jac = [[0.0; NW]; 6];
         let mut hess = [[0.0; NW]; NW];
-        let c = nalgebra::Const::<NW>;
         for i in 0..6 {
             let d = xe[i].v1.unwrap_generic(nalgebra::U1, c);
-            for j in 0..NW {
-                jac[i][j] = d[j];
+            for (p, &j) in ACTIVE.iter().enumerate() {
+                jac[i][j] = d[p];
             }
             let wgt = -y[i] / STATE_SCALE[i];
             if wgt != 0.0 {
                 let h = xe[i].v2.unwrap_generic(c, c);
-                for r in 0..NW {
-                    for q in 0..NW {
-                        hess[r][q] += wgt * h[(r, q)];
+                for (r, &jr) in ACTIVE.iter().enumerate() {
+                    for (q, &jq) in ACTIVE.iter().enumerate() {
+                        hess[jr][jq] += wgt * h[(r, q)];
                     }
                 }
             }
         }
+        jac[4][4] = 1.0;
+        jac[5][5] = 1.0;
         let og = obj.v1.unwrap_generic(nalgebra::U1, c);
         let oh = obj.v2.unwrap_generic(c, c);
-        for r in 0..NW {
-            for q in 0..NW {
-                hess[r][q] += oh[(r, q)];
+        let mut obj_grad = [0.0; NW];
+        for (r, &jr) in ACTIVE.iter().enumerate() {
+            obj_grad[jr] = og[r];
+            for (q, &jq) in ACTIVE.iter().enumerate() {
+                hess[jr][jq] += oh[(r, q)];
             }
         }
         StageEval {
@@ -275,7 +289,7 @@ impl<'a> Transcription<'a> {
             energy: e.map(|v| v.re),
             obj: obj.re,
             jac,
-            obj_grad: std::array::from_fn(|j| og[j]),
+            obj_grad,
             hess: Some(hess),
         }
     }
