@@ -334,12 +334,19 @@ fn p_layout(tr: &Transcription) -> Vec<(usize, usize)> {
     trip
 }
 
-fn p_values(tr: &Transcription, z: &[f64], pt: &Point, lam: &[f64], delta: f64) -> Vec<f64> {
+fn p_values(
+    tr: &Transcription,
+    z: &[f64],
+    pt: &Point,
+    lam: &[f64],
+    delta: f64,
+    tf_apart: bool,
+) -> Vec<f64> {
     let d = &tr.scale;
     let mut vals = Vec::new();
     let b2 = 0.5 * tr.problem.model.aircraft.wing_span_m;
     let off = if tr.monotone() { tr.m } else { 0 };
-    let tf_drop = std::env::var_os("DYNSOAR_TF_CLIP").is_none();
+    let tf_drop = tf_apart && std::env::var_os("DYNSOAR_TF_CLIP").is_none();
     let mut tf_sum = 0.0;
     for k in 0..tr.m {
         let mut h = pt.stages[k].hess.unwrap_or([[0.0; NW]; NW]);
@@ -618,7 +625,7 @@ pub fn solve(
         let mut elastic = false;
         let mut last_p: Vec<f64> = Vec::new();
         for _attempt in 0..4 {
-            let p_vals = p_values(tr, &z, &pt, &lam, delta);
+            let p_vals = p_values(tr, &z, &pt, &lam, delta, set.tf_apart);
             let p_mat = p_pat.matrix(&p_vals);
             last_p = p_vals;
             let tq = Instant::now();
