@@ -523,34 +523,33 @@ pub fn solve_cycle(
             sols.push(run(g)?);
         }
     }
-    if !sols.iter().any(|s| s.converged) && !past(sqp.deadline) {
+    // Continuation: solve an easier variant from the first start, then the problem itself
+    // from that cycle (resampled), when the variant's point is close enough to feasible.
+    let continued = |easier: &CycleProblem, label: &str, max_feas: f64| {
         let g = &starts[0];
-        let weak = problem.with_wind_scaled(0.5);
-        let tr = transcription::Transcription::new(&weak, g.turn_sign);
+        let tr = transcription::Transcription::new(easier, g.turn_sign);
         let r = sqp::solve(&tr, guess::circle(&tr, g), None, sqp)?;
-        let ws = finish(&tr, &r, "half wind");
-        if !past(sqp.deadline) {
-            let tr = transcription::Transcription::new(problem, g.turn_sign);
-            let z0 = guess::resample(&tr, &ws)?;
-            let r = sqp::solve(&tr, z0, None, sqp)?;
-            sols.push(finish(&tr, &r, &format!("{} via half wind", g.label)));
+        let es = finish(&tr, &r, label);
+        if past(sqp.deadline) || es.feas_residual >= max_feas {
+            return Ok(None);
         }
+        let tr = transcription::Transcription::new(problem, g.turn_sign);
+        let z0 = guess::resample(&tr, &es)?;
+        let r = sqp::solve(&tr, z0, None, sqp)?;
+        Ok::<_, OptimError>(Some(finish(&tr, &r, &format!("{} via {label}", g.label))))
+    };
+    if !sols.iter().any(|s| s.converged) && !past(sqp.deadline) {
+        sols.extend(continued(
+            &problem.with_wind_scaled(0.5),
+            "half wind",
+            f64::INFINITY,
+        )?);
     }
     if !sols.iter().any(|s| s.converged) && !past(sqp.deadline) {
-        // Continuation in the clearance: strong shear close to the ground (a small power-law
-        // exponent with a small h_min) is the hardest case; a cycle with a higher floor is
-        // solved first and then lowered to the asked h_min.
-        let g = &starts[0];
+        // Strong shear close to the ground (a small power-law exponent with a small h_min) is
+        // the hardest case: a cycle with a higher floor first, then lowered to the asked h_min.
         let high = problem.with_h_min(problem.ocp.h_min_m.max(0.5) * 3.0);
-        let tr = transcription::Transcription::new(&high, g.turn_sign);
-        let r = sqp::solve(&tr, guess::circle(&tr, g), None, sqp)?;
-        let hs = finish(&tr, &r, "raised floor");
-        if !past(sqp.deadline) && hs.feas_residual < 1e-3 {
-            let tr = transcription::Transcription::new(problem, g.turn_sign);
-            let z0 = guess::resample(&tr, &hs)?;
-            let r = sqp::solve(&tr, z0, None, sqp)?;
-            sols.push(finish(&tr, &r, &format!("{} via raised floor", g.label)));
-        }
+        sols.extend(continued(&high, "raised floor", 1e-3)?);
     }
     if !sols.iter().any(|s| s.converged) && !past(sqp.deadline) {
         if let Some(b) = sols

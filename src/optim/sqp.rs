@@ -426,6 +426,18 @@ fn grad_q(tr: &Transcription, z: &[f64], pt: &Point) -> Vec<f64> {
     q
 }
 
+/// Cosine of the angle between two steps (0 when either is zero).
+fn cosine(a: &[f64], b: &[f64]) -> f64 {
+    let dot: f64 = a.iter().zip(b).map(|(x, y)| x * y).sum();
+    let na: f64 = a.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let nb: f64 = b.iter().map(|x| x * x).sum::<f64>().sqrt();
+    if na > 0.0 && nb > 0.0 {
+        dot / (na * nb)
+    } else {
+        0.0
+    }
+}
+
 fn l1_violation(c: &[f64], g: &[f64]) -> f64 {
     c.iter().map(|v| v.abs()).sum::<f64>() + g.iter().map(|v| (-v).max(0.0)).sum::<f64>()
 }
@@ -868,12 +880,7 @@ pub fn solve(
                 // leaves the constraints' curvature as violation; one more QP with the same
                 // matrices (and a unit proximal term) projects it back, and the point is taken
                 // when it beats the full step.
-                let persistent = {
-                    let dot: f64 = d.iter().zip(&prev_d).map(|(a, b)| a * b).sum();
-                    let n1: f64 = d.iter().map(|a| a * a).sum::<f64>().sqrt();
-                    let n2: f64 = prev_d.iter().map(|a| a * a).sum::<f64>().sqrt();
-                    dot > 0.9 * n1 * n2 && n2 > 0.0
-                };
+                let persistent = cosine(&d, &prev_d) > 0.9;
                 if soc_on && alpha == 1.0 && prev_full && persistent && !use_merit && gd < 0.0 {
                     if let Some(sv) = cached.as_mut() {
                         let mut p_soc = last_p.clone();
@@ -937,12 +944,9 @@ pub fn solve(
         }
         eval_ms += te.elapsed().as_secs_f64() * 1e3;
         if trace {
-            let dot: f64 = d.iter().zip(&prev_d).map(|(a, b)| a * b).sum();
-            let n1: f64 = d.iter().map(|a| a * a).sum::<f64>().sqrt();
-            let n2: f64 = prev_d.iter().map(|a| a * a).sum::<f64>().sqrt();
             eprintln!(
                 "   cos(d, d_prev) {:.3}, corrected extrapolation x{soc_len} ({soc_qps} QPs so far)",
-                dot / (n1 * n2 + 1e-300)
+                cosine(&d, &prev_d)
             );
             eprintln!(
                 "it {it:3} f {:+.6} viol {:.2e} kkt {:.2e} (stat {:.2e} comp {:.2e}) |d| {:.2e} alpha {:.3e} delta {:.1e} nu {:.2e}",
