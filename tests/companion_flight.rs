@@ -134,6 +134,19 @@ fn dusk_flight_engages_holds_energy_tracks_wind_change_and_stops_on_loiter() {
         marks[20].0 < first_off,
         "disengaged before 20 consecutive cycles: {texts:?}"
     );
+    // Each marker is one flown cycle: no interval between markers is a fraction of the
+    // others (a re-plan's re-join near the cycle's end once counted a wrap twice).
+    let mut gaps: Vec<f64> = marks[..21]
+        .windows(2)
+        .map(|w| (w[1].0 as f64 - w[0].0 as f64) * 1e-6)
+        .collect();
+    let shortest = gaps.iter().copied().fold(f64::INFINITY, f64::min);
+    gaps.sort_by(f64::total_cmp);
+    let median = gaps[gaps.len() / 2];
+    assert!(
+        shortest > 0.5 * median,
+        "a cycle marker {shortest:.2} s (wall) after the previous, median {median:.2} s"
+    );
     // Height while the companion steers (up to the first disengagement, here the pilot's
     // LOITER): what happens after the handover is the autopilot's own recovery.
     let height = |until: u64| {

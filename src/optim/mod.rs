@@ -227,11 +227,7 @@ pub struct SqpSettings {
     /// Worker threads for the multistart; 0 = rayon default.
     pub threads: usize,
     /// Keep `t_f` out of the per-block Hessian clipping (default; see [`sqp`]). `false`
-    /// clips every stage block with its `t_f` row, as in session 2. The companion's planner
-    /// does: `tests/companion_flight.rs` (deadline-bound re-plans, real-time SITL) measured
-    /// -7 to -16 % per cycle against the plan in 4 runs with `t_f` apart and -7 to -11 % in 4
-    /// runs with the clipping it was validated with (small samples: the flight is
-    /// timing-dependent).
+    /// clips every stage block with its `t_f` row, as in session 2 (kept for comparison).
     pub tf_apart: bool,
 }
 

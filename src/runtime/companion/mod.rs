@@ -257,6 +257,9 @@ pub struct Companion {
     phase_s: Option<f64>,
     /// Phase carried over to a new plan (scaled by the periods), for the re-join.
     join_hint_s: Option<f64>,
+    /// A re-join that stepped back across the cycle's end: the next wrap is the one already
+    /// counted, not a new cycle.
+    skip_wrap: bool,
     last_phase_flight_s: f64,
     cycles: u64,
     cycle_start_consumed_j: Option<f64>,
@@ -333,6 +336,7 @@ impl Companion {
             state: DsState::NoLink,
             phase_s: None,
             join_hint_s: None,
+            skip_wrap: false,
             last_phase_flight_s: 0.0,
             cycles: 0,
             cycle_start_consumed_j: None,
@@ -410,6 +414,7 @@ impl Companion {
         self.state = DsState::Idle;
         self.phase_s = None;
         self.join_hint_s = None;
+        self.skip_wrap = false;
         self.last_sp = None;
         self.status(
             apm::MavSeverity::MAV_SEVERITY_WARNING,
@@ -738,6 +743,23 @@ impl Companion {
         }
     }
 
+    /// One more cycle flown: count it, close its energy and mark it (`DS_CYCLE`).
+    fn complete_cycle(&mut self) {
+        self.cycles += 1;
+        self.summary.cycles = self.cycles;
+        let e0 = self.cycle_start_consumed_j.replace(self.v.consumed_j);
+        if let Some(e0) = e0 {
+            let ac = &self.opts.aircraft.solar;
+            // Mechanical-equivalent net energy of the cycle (eq. 8's E_sp).
+            self.last_e_meas_j = -(self.v.consumed_j - e0) * ac.eta_m * ac.eta_t;
+        }
+        if self.engaged_consumed_j0.is_none() {
+            self.engaged_consumed_j0 = Some(self.v.consumed_j);
+            self.engaged_cycles0 = self.cycles;
+        }
+        self.outbox.push(self.nvf("DS_CYCLE", self.cycles as f64));
+    }
+
     /// Compute and queue one setpoint (engaged only).
     fn step_control(&mut self, now: Instant) {
         if !self.engaged() {
@@ -752,34 +774,43 @@ impl Companion {
         let dt = (t - self.last_phase_flight_s).clamp(0.0, 1.0);
         let predicted = self.phase_s.map(|p| p + dt);
         let slew = self.opts.config.tracker.phase_slew;
-        let ph = if predicted.is_none() {
-            tracker::join_phase(plan, &m, from, self.join_hint_s.take())
+        let tf = plan.tf_s;
+        // On a re-join near the cycle's end the phase may cross it either way: forward is a
+        // completed cycle, backward means the next wrap is the one already counted.
+        let (ph, rejoin_wraps) = if predicted.is_none() {
+            let hint = self.join_hint_s.take();
+            let ph = tracker::join_phase(plan, &m, from, hint);
+            let w = match (hint, ph) {
+                (Some(h), Some(p)) => tracker::rejoin_wraps(h, p, tf),
+                _ => 0,
+            };
+            (ph, w)
         } else {
-            tracker::advance_phase(plan, predicted, dt, m.yaw_rad, from, slew)
+            let ph = tracker::advance_phase(plan, predicted, dt, m.yaw_rad, from, slew);
+            (ph, 0)
         };
         let Some(ph) = ph else {
             self.disengage("heading outside the plan", t);
             return;
         };
+        match rejoin_wraps {
+            1 => self.complete_cycle(),
+            -1 => self.skip_wrap = true,
+            _ => {}
+        }
         // Cycle wrap: the phase runs forward and jumps back by about t_f.
         if let Some(prev) = self.phase_s {
-            if ph + 0.5 * plan.tf_s < prev {
-                self.cycles += 1;
-                self.summary.cycles = self.cycles;
-                let e0 = self.cycle_start_consumed_j.replace(self.v.consumed_j);
-                if let Some(e0) = e0 {
-                    let ac = &self.opts.aircraft.solar;
-                    // Mechanical-equivalent net energy of the cycle (eq. 8's E_sp).
-                    self.last_e_meas_j = -(self.v.consumed_j - e0) * ac.eta_m * ac.eta_t;
+            if ph + 0.5 * tf < prev {
+                if self.skip_wrap {
+                    self.skip_wrap = false;
+                } else {
+                    self.complete_cycle();
                 }
-                if self.engaged_consumed_j0.is_none() {
-                    self.engaged_consumed_j0 = Some(self.v.consumed_j);
-                    self.engaged_cycles0 = self.cycles;
-                }
-                let name = "DS_CYCLE";
-                self.outbox.push(self.nvf(name, self.cycles as f64));
             }
         }
+        let Some(plan) = self.plan.as_ref() else {
+            return;
+        };
         let gains = self.gains();
         let ac = self.opts.aircraft.aircraft();
         let sp = tracker::setpoint(

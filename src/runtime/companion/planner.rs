@@ -223,8 +223,6 @@ pub fn solve(req: PlanRequest) -> PlanOutcome {
     let sqp = SqpSettings {
         max_iter: req.max_iter,
         deadline: Some(req.deadline),
-        // Session-2 block clipping with t_f: reproducible, flyable re-plans (see the field).
-        tf_apart: false,
         ..SqpSettings::default()
     };
     let warm = req.warm.as_ref().map(|w| &w.0);

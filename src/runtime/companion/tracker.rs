@@ -219,6 +219,32 @@ pub fn advance_phase(
     Some((pred + d.clamp(-lim, lim)).rem_euclid(plan.tf_s))
 }
 
+/// Cycle ends crossed by a re-join: the phase `hint_s` carried over from the previous plan
+/// (already scaled to this plan's period `tf_s`) moves to the joined phase `joined_s` by the
+/// shortest way round the cycle. `1` when that way crosses `t_f` forward (a cycle completed
+/// in the jump), `-1` when it crosses back over `0` (the wrap just counted will be flown
+/// again), `0` otherwise.
+pub fn rejoin_wraps(hint_s: f64, joined_s: f64, tf_s: f64) -> i32 {
+    if !(tf_s > 0.0 && hint_s.is_finite() && joined_s.is_finite()) {
+        return 0;
+    }
+    let from = hint_s.rem_euclid(tf_s);
+    let mut d = joined_s.rem_euclid(tf_s) - from;
+    if d > 0.5 * tf_s {
+        d -= tf_s;
+    } else if d < -0.5 * tf_s {
+        d += tf_s;
+    }
+    let to = from + d;
+    if to >= tf_s {
+        1
+    } else if to < 0.0 {
+        -1
+    } else {
+        0
+    }
+}
+
 /// The plan's mean `(gamma_dot, psi_dot)` over `phase +- w`, rad/s.
 pub fn plan_rates(plan: &Plan, phase_s: f64, w_s: f64) -> (f64, f64) {
     let w = w_s.clamp(1e-3, 0.25 * plan.tf_s);
@@ -427,6 +453,19 @@ mod tests {
         let t = join_phase(&plan, &m, from, None).unwrap();
         let (x, _) = plan.sample(t);
         assert!((x.h_m - 25.0).abs() < 1.5, "joined at h {}", x.h_m);
+    }
+
+    #[test]
+    fn rejoin_across_the_cycle_end_is_counted_once() {
+        // Just after the wrap, re-joined just before it: the next wrap is not a new cycle.
+        assert_eq!(rejoin_wraps(0.05, 9.15, 9.2), -1);
+        // Just before the end, re-joined just after it: a cycle completed in the jump.
+        assert_eq!(rejoin_wraps(9.15, 0.05, 9.2), 1);
+        // Mid-cycle jumps either way, and nonsense, cross nothing.
+        assert_eq!(rejoin_wraps(4.0, 4.6, 9.2), 0);
+        assert_eq!(rejoin_wraps(4.6, 4.0, 9.2), 0);
+        assert_eq!(rejoin_wraps(f64::NAN, 4.0, 9.2), 0);
+        assert_eq!(rejoin_wraps(1.0, 4.0, 0.0), 0);
     }
 
     #[test]
