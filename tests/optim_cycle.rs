@@ -12,7 +12,7 @@ use dynsoar::physics::sun::Sun;
 use dynsoar::physics::wind::{WindField, WindProfile};
 use std::sync::OnceLock;
 
-const M: usize = 40;
+const M: usize = 100;
 
 fn dusk_problem(nodes: usize) -> CycleProblem {
     let ac = aircraft::load_or_default(None).unwrap();

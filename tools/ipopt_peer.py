@@ -252,6 +252,19 @@ class Transcription:
         ]
         # interleave: for k: (j = k, +), (j = k, -), (j = k+1, +), (j = k+1, -)
         g.append(ca.reshape(ca.horzcat(*rows).T, 4 * M, 1))
+        # Clearance between the nodes (transcription.rs mid_height_m): the cubic Hermite
+        # midpoint of the height from the node heights and climb rates V sin(gamma).
+        v_now = z[[9 * k for k in range(M)]]
+        v_next = z[[9 * (k + 1) for k in range(M)]]
+        g_now = z[[9 * k + 2 for k in range(M)]]
+        g_next = z[[9 * (k + 1) + 2 for k in range(M)]]
+        dt8 = z[itf] / (8.0 * M)
+        h_mid = 0.5 * (h_now + h_next) + dt8 * (v_now * ca.sin(g_now) - v_next * ca.sin(g_next))
+        mid = [
+            (h_mid + self.b2 * smu - self.h_min) / self.ss[3],
+            (h_mid - self.b2 * smu - self.h_min) / self.ss[3],
+        ]
+        g.append(ca.reshape(ca.horzcat(*mid).T, 2 * M, 1))
         f = ca.sum2(fk)
         # Control-smoothness penalty (transcription.rs rate_penalty), cyclic in k.
         for j, cj in enumerate(self.rate_coefs):

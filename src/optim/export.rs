@@ -170,7 +170,7 @@ pub fn export_ocp(problem: &CycleProblem, turn_sign: f64) -> Value {
             "n_ineq": tr.n_ineq(),
             "objective_rule": "f = sum_k f_k, f_k = -(E_sp,k / t_f) / power_scale_w (avg_power) or -E_sp,k / energy_scale_j (cycle_energy), plus thrust_reg / M * (T_k / thrust_reg_scale_n)^2; plus the control-smoothness penalty sum_k sum_j rate_coefs[j] ((u_{(k+1) mod M, j} - u_{k, j}) / scale_u_j)^2 (zero when control_rate_weight_w = 0); E_sp,k = E_sun,k - E_T,k over interval k (RK4 of the augmented eq. 7 with substeps steps of t_f / (M substeps))",
             "eq_rows": "1. defects (x_{k+1} - F(x_k, u_k, t_f)) / state_scale, 6M rows; 2. periodicity (x_M - x_0) / state_scale for V, gamma, h, x, y, then (psi_M - psi_0 - turn_sign 2 pi) / state_scale[1]; 3. x_0 / state_scale[4], y_0 / state_scale[5], psi_0 / state_scale[1]",
-            "ineq_rows": "g >= 0: 1. unless free_heading: turn_sign (psi_{k+1} - psi_k) / state_scale[1], M rows; 2. for k, for j in (k, k+1): (h_j + b/2 sin mu_k - h_min) / state_scale[3], (h_j - b/2 sin mu_k - h_min) / state_scale[3]",
+            "ineq_rows": "g >= 0: 1. unless free_heading: turn_sign (psi_{k+1} - psi_k) / state_scale[1], M rows; 2. for k, for j in (k, k+1): (h_j + b/2 sin mu_k - h_min) / state_scale[3], (h_j - b/2 sin mu_k - h_min) / state_scale[3]; 3. for k: (h_mid,k + b/2 sin mu_k - h_min) / state_scale[3], (h_mid,k - b/2 sin mu_k - h_min) / state_scale[3], h_mid,k = (h_k + h_{k+1}) / 2 + t_f / (8 M) (V_k sin gamma_k - V_{k+1} sin gamma_{k+1})",
         },
         "start": {
             "label": start.label,

@@ -220,6 +220,16 @@ fn qp_layout(tr: &Transcription) -> QpLayout {
             }
         }
     }
+    // Clearance between the nodes: h_k, h_k1, V_k, gamma_k, V_k1, gamma_k1, t_f, mu_k.
+    for k in 0..m {
+        let (a, b) = (tr.ix(k), tr.ix(k + 1));
+        for _ in 0..2 {
+            for j in [a + 3, b + 3, a, a + 2, b, b + 2, tr.itf(), tr.iu(k)] {
+                trip.push((row, j));
+            }
+            row += 1;
+        }
+    }
     let mut bound_up = Vec::new();
     let mut bound_lo = Vec::new();
     for j in 0..tr.n() {
@@ -281,6 +291,25 @@ fn qp_a_b(tr: &Transcription, lay: &QpLayout, z: &[f64], pt: &Point) -> (Vec<f64
             a.push(-dmu);
             a.push(-1.0);
             a.push(dmu);
+        }
+    }
+    let c8 = 1.0 / (8.0 * m as f64);
+    for k in 0..m {
+        let (ia, ib, iu, it) = (tr.ix(k), tr.ix(k + 1), tr.iu(k), tr.itf());
+        let dt8 = z[it] * c8;
+        let (sa, ca) = z[ia + 2].sin_cos();
+        let (sb, cb) = z[ib + 2].sin_cos();
+        let dmu = b2 * z[iu].cos();
+        let sc = |j: usize, v: f64| -v * d[j] / STATE_SCALE[3];
+        for sigma in [1.0, -1.0] {
+            a.push(sc(ia + 3, 0.5));
+            a.push(sc(ib + 3, 0.5));
+            a.push(sc(ia, dt8 * sa));
+            a.push(sc(ia + 2, dt8 * z[ia] * ca));
+            a.push(sc(ib, -dt8 * sb));
+            a.push(sc(ib + 2, -dt8 * z[ib] * cb));
+            a.push(sc(it, c8 * (z[ia] * sa - z[ib] * sb)));
+            a.push(sc(iu, sigma * dmu));
         }
     }
     for _ in &lay.bound_up {
@@ -356,6 +385,37 @@ fn p_values(
         for (q, sigma) in [1.0, -1.0, 1.0, -1.0].iter().enumerate() {
             let l = lam.get(off + 4 * k + q).copied().unwrap_or(0.0);
             h[6][6] += l * sigma * b2 * smu / STATE_SCALE[3];
+        }
+        // Clearance between the nodes (rows 4 M + 2 k + q): its bank curvature, and the
+        // curvature of h_mid in this node's (V, gamma, t_f) from interval k (sign +) and
+        // interval k - 1 (sign -, node k is its end). Cross terms between nodes are dropped.
+        let mid = off + 4 * tr.m;
+        for (q, sigma) in [1.0, -1.0].iter().enumerate() {
+            let l = lam.get(mid + 2 * k + q).copied().unwrap_or(0.0);
+            h[6][6] += l * sigma * b2 * smu / STATE_SCALE[3];
+        }
+        let pair = |i: usize| {
+            lam.get(mid + 2 * i).copied().unwrap_or(0.0)
+                + lam.get(mid + 2 * i + 1).copied().unwrap_or(0.0)
+        };
+        let mut lsum = pair(k);
+        if k > 0 {
+            lsum -= pair(k - 1);
+        }
+        if lsum != 0.0 {
+            let c8 = 1.0 / (8.0 * tr.m as f64);
+            let ix = tr.ix(k);
+            let (v, dt8) = (z[ix], z[tr.itf()] * c8);
+            let (sg, cg) = z[ix + 2].sin_cos();
+            // H += -(lambda / D_h) d2(h_mid): V-gamma, gamma-gamma, V-t_f, gamma-t_f.
+            let w = -lsum / STATE_SCALE[3];
+            h[0][2] += w * dt8 * cg;
+            h[2][0] += w * dt8 * cg;
+            h[2][2] -= w * dt8 * v * sg;
+            h[0][9] += w * c8 * sg;
+            h[9][0] += w * c8 * sg;
+            h[2][9] += w * c8 * v * cg;
+            h[9][2] += w * c8 * v * cg;
         }
         for r in 0..NW {
             for q in 0..NW {
@@ -1027,4 +1087,67 @@ pub fn solve(
         feas,
         mult,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use crate::config::{aircraft, environment};
+    use crate::optim::{guess, problem_from_files, OcpSettings};
+
+    /// Every row of the QP's `A` (equalities `dc/dzeta`, inequalities `-dg/dzeta`, bounds)
+    /// against central differences of the transcription's rows in scaled variables, at a
+    /// perturbed circle start of a dusk problem.
+    #[test]
+    fn qp_matrix_matches_central_differences_of_the_rows() {
+        let ac = aircraft::load_or_default(None).unwrap();
+        let env = environment::load_or_default(None).unwrap();
+        let mut ocp = OcpSettings::for_aircraft(&ac.aircraft());
+        ocp.nodes = 12;
+        let p = problem_from_files(&ac, &env, ocp);
+        let tr = Transcription::new(&p, 1.0);
+        let st = &guess::default_starts(&p, false)[0];
+        let mut z = guess::circle(&tr, st);
+        for (j, v) in z.iter_mut().enumerate() {
+            // Deterministic perturbation so that gamma, mu and the climb rates are not zero.
+            *v += 0.05 * tr.scale[j] * ((j as f64) * 1.7).sin();
+        }
+        let n = tr.n();
+        let (ne, ni) = (tr.n_eq(), tr.n_ineq());
+        let lay = qp_layout(&tr);
+        let pt = evaluate(&tr, &z, &vec![0.0; ne], &vec![0.0; ni]);
+        let (vals, _) = qp_a_b(&tr, &lay, &z, &pt);
+        let mut a = vec![vec![0.0; n]; ne + ni];
+        for (&(r, c), v) in lay.trip.iter().zip(&vals) {
+            if r < ne + ni {
+                a[r][c] += v;
+            }
+        }
+        for j in 0..n {
+            let h = 1e-6;
+            let mut zp = z.clone();
+            let mut zm = z.clone();
+            zp[j] += h * tr.scale[j];
+            zm[j] -= h * tr.scale[j];
+            let (cp, gp) = tr.rows(&zp);
+            let (cm, gm) = tr.rows(&zm);
+            for r in 0..ne {
+                let fd = (cp[r] - cm[r]) / (2.0 * h);
+                assert!(
+                    (fd - a[r][j]).abs() < 1e-5 * (1.0 + fd.abs()),
+                    "eq row {r} var {j}: fd {fd} A {}",
+                    a[r][j]
+                );
+            }
+            for r in 0..ni {
+                let fd = -(gp[r] - gm[r]) / (2.0 * h);
+                let av = a[ne + r][j];
+                assert!(
+                    (fd - av).abs() < 1e-5 * (1.0 + fd.abs()),
+                    "ineq row {r} var {j}: fd {fd} A {av}"
+                );
+            }
+        }
+    }
 }

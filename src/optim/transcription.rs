@@ -17,7 +17,13 @@
 //! 1. unless `free_heading`: `s (psi_{k+1} - psi_k) / D_psi`, `M` rows;
 //! 2. clearance (eq. 36) for every interval `k`, node `j in {k, k+1}`, sign `sigma = +-1`:
 //!    `(h_j + sigma (b/2) sin(mu_k) - h_min) / D_h`, `4 M` rows (order: j = k with +, -;
-//!    j = k + 1 with +, -).
+//!    j = k + 1 with +, -);
+//! 3. clearance between the nodes, for every interval `k` and sign `sigma = +-1`:
+//!    `(h_mid,k + sigma (b/2) sin(mu_k) - h_min) / D_h`, `2 M` rows, with the cubic Hermite
+//!    midpoint of the height from the node heights and climb rates `V sin(gamma)`,
+//!    `h_mid,k = (h_k + h_{k+1}) / 2 + (t_f / 8 M) (V_k sin gamma_k - V_{k+1} sin gamma_{k+1})`
+//!    (eq. 36 holds along the path, not only at the nodes: without these rows a long
+//!    interval can dive through the sheared layer below `h_min` between two nodes above it).
 //!
 //! Bounds `lb <= z <= ub` separately ([`Transcription::lb`], [`Transcription::ub`]).
 //! Objective (scaled): `f = -E_sp / t_f / 10 W` (average power) or `-E_sp / 100 J`.
@@ -158,7 +164,7 @@ impl<'a> Transcription<'a> {
     }
     /// Number of inequality rows.
     pub fn n_ineq(&self) -> usize {
-        4 * self.m + if self.monotone() { self.m } else { 0 }
+        6 * self.m + if self.monotone() { self.m } else { 0 }
     }
 
     /// Node `k`'s state.
@@ -407,7 +413,23 @@ impl<'a> Transcription<'a> {
                 g.push((h - b2 * smu - hmin) / STATE_SCALE[3]);
             }
         }
+        for k in 0..m {
+            let smu = z[self.iu(k)].sin();
+            let h = self.mid_height_m(z, k);
+            g.push((h + b2 * smu - hmin) / STATE_SCALE[3]);
+            g.push((h - b2 * smu - hmin) / STATE_SCALE[3]);
+        }
         (c, g)
+    }
+
+    /// Height at the middle of interval `k`, m: the cubic Hermite interpolant of the node
+    /// heights and climb rates `V sin(gamma)` (the wind is horizontal, so the air-relative
+    /// climb rate is the inertial one), `(h_k + h_{k+1}) / 2 + (t_f / 8 M) (hdot_k - hdot_{k+1})`.
+    pub fn mid_height_m(&self, z: &[f64], k: usize) -> f64 {
+        let (a, b) = (self.ix(k), self.ix(k + 1));
+        let dt = z[self.itf()] / self.m as f64;
+        let hd = |i: usize| z[i] * z[i + 2].sin();
+        0.5 * (z[a + 3] + z[b + 3]) + dt / 8.0 * (hd(a) - hd(b))
     }
 
     /// Equality and inequality rows at `z` (scaled).
