@@ -144,13 +144,6 @@ impl CycleProblem {
         p
     }
 
-    /// The same problem on `nodes` intervals.
-    pub fn with_nodes(&self, nodes: usize) -> CycleProblem {
-        let mut p = self.clone();
-        p.ocp.nodes = nodes;
-        p
-    }
-
     /// The same problem with the wind's reference speed scaled by `factor`.
     pub fn with_wind_scaled(&self, factor: f64) -> CycleProblem {
         let mut p = self.clone();
@@ -553,15 +546,6 @@ pub fn solve_cycle(
         // the hardest case: a cycle with a higher floor first, then lowered to the asked h_min.
         let high = problem.with_h_min(problem.ocp.h_min_m.max(0.5) * 3.0);
         sols.extend(continued(&high, "raised floor", 1e-3)?);
-    }
-    if !sols.iter().any(|s| s.converged)
-        && !past(sqp.deadline)
-        && std::env::var_os("DYNSOAR_NO_FINE").is_none()
-    {
-        // A coarse grid over a long cycle (intervals near 1 s) can pass through the thin
-        // sheared layer between nodes; the same cycle on twice the nodes first.
-        let fine = problem.with_nodes(2 * problem.ocp.nodes);
-        sols.extend(continued(&fine, "finer grid", 1e-3)?);
     }
     if !sols.iter().any(|s| s.converged) && !past(sqp.deadline) {
         if let Some(b) = sols
