@@ -331,7 +331,8 @@ pub struct CycleSolution {
     /// Largest thrust power `T V` over the nodes (both adjacent intervals), W.
     pub p_thrust_max_w: f64,
     /// Lowest wingtip height above ground, `min_k (h - (b/2)|sin mu|)` over nodes and their
-    /// adjacent intervals' bank, m (eq. 36 requires `>= h_min`).
+    /// adjacent intervals' bank and over the intervals' Hermite midpoints
+    /// ([`transcription::Transcription::mid_height_m`]), m (eq. 36 requires `>= h_min`).
     pub min_clearance_m: f64,
     /// The `h_min` the solve used, m.
     pub h_min_m: f64,
@@ -612,6 +613,7 @@ fn finish(tr: &transcription::Transcription, r: &sqp::SqpResult, label: &str) ->
             p_max = p_max.max(u.thrust_n * x.v_mps);
             clear = clear.min(x.h_m - b2 * u.mu_rad.sin().abs());
         }
+        clear = clear.min(tr.mid_height_m(z, k) - b2 * u.mu_rad.sin().abs());
     }
     let avg = energy.sp_j() / tf;
     let status = r.status;

@@ -120,8 +120,12 @@ pub struct WindField {
 }
 
 impl WindField {
-    /// Default floor height for the near-ground continuation, m.
-    pub const DEFAULT_FLOOR_M: f64 = 0.5;
+    /// Default floor height for the near-ground continuation, m. Below the smallest clearance
+    /// `h_min` the optimiser is used with (0.5 m in the robustness grid): the continuation is
+    /// only C1, and a jump of `d2V_w/dh2` right at the clearance, where an optimal cycle's
+    /// lowest point rests, made the SQP zigzag (session 4: with a 0.5 m floor, 4 of the
+    /// grid's 200 conditions at `M = 40` hit the iteration limit, all with `h_min = 0.5 m`).
+    pub const DEFAULT_FLOOR_M: f64 = 0.25;
 
     /// A field from the north (the paper's case) with the default floor.
     pub fn new(profile: WindProfile) -> Self {
