@@ -297,6 +297,10 @@ fn cli_json_has_the_keys_and_consistent_energies() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+    assert!(
+        !String::from_utf8_lossy(&out.stderr).contains("h_floor_m"),
+        "the shipped files warn about the wind floor"
+    );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     for k in [
         "converged",
@@ -388,4 +392,28 @@ fn the_control_smoothness_penalty_smooths_the_plan_and_stays_periodic() {
     // still harvests (energy bookkeeping closes as for any solution).
     assert!(s.avg_net_power_w < rough.avg_net_power_w + 0.5);
     assert!(s.avg_net_power_w > 0.0);
+}
+
+#[test]
+fn cli_warns_when_the_wind_floor_is_not_below_the_clearance() {
+    // The shipped floor is 0.25 m: a clearance of 0.25 m puts the C1 continuation on it.
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_dynsoar"))
+        .args([
+            "optimize",
+            "--json",
+            "--nodes",
+            "8",
+            "--single-start",
+            "--h-min",
+            "0.25",
+            "--time-limit",
+            "0.5",
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("warning: wind.h_floor_m 0.25 m is not below h_min 0.25 m"),
+        "stderr: {err}"
+    );
 }

@@ -192,6 +192,9 @@ fn build_problem(a: &Args) -> anyhow::Result<(CycleProblem, SqpSettings, Provena
     if a.no_ds {
         problem = problem.without_wind();
     }
+    if let Some(w) = floor_warning(&problem) {
+        eprintln!("warning: {w}");
+    }
     let mut sqp = sf.sqp_settings();
     if a.single_start {
         sqp.multistart = false;
@@ -776,4 +779,20 @@ fn robustness(n: usize, nodes: usize, smooth_w: f64) -> anyhow::Result<()> {
         t0.elapsed().as_secs_f64()
     );
     Ok(())
+}
+
+/// A warning when the wind profile's near-ground floor is not below the clearance: the
+/// continuation below the floor is only C1, and a jump of `d2V_w/dh2` on the active clearance
+/// makes the SQP zigzag (README, robustness).
+pub fn floor_warning(p: &CycleProblem) -> Option<String> {
+    let floor = p.model.wind.h_floor_m;
+    let h_min = p.ocp.h_min_m;
+    let windy = p.model.wind.profile.v_ref_mps() > 0.0;
+    (windy && floor >= h_min).then(|| {
+        format!(
+            "wind.h_floor_m {floor} m is not below h_min {h_min} m: the profile's C1 \
+             continuation meets the clearance, which can stall the optimiser; \
+             set wind.h_floor_m below h_min"
+        )
+    })
 }
