@@ -16,16 +16,20 @@ use rayon::prelude::*;
 fn robustness_subset_converges_from_the_default_guess() {
     let n = 100;
     let grid = robust::grid(n);
-    let res: Vec<(bool, String)> = grid
+    let res: Vec<robust::Outcome> = grid
         .par_iter()
         .map(|&(h, v, p, hm, i1)| robust::case(h, v, p, hm, i1, 40, 0.0))
         .collect();
-    let ok = res.iter().filter(|r| r.0).count();
-    for r in res.iter().filter(|r| !r.0) {
-        println!("not converged: {}", r.1);
+    let ok = res.iter().filter(|r| r.converged).count();
+    for r in res.iter().filter(|r| !r.converged) {
+        println!("not converged: {}", r.line);
     }
     let rate = ok as f64 / n as f64;
-    println!("robustness subset: {ok}/{n} = {:.1} %", 100.0 * rate);
+    let first = res.iter().filter(|r| r.first_start).count();
+    println!(
+        "robustness subset: {ok}/{n} = {:.1} % ({first} from the default start alone)",
+        100.0 * rate
+    );
     // The floor: 99 % converged.
     assert!(ok + 1 >= n, "only {ok}/{n} converged");
 }

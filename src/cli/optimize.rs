@@ -758,7 +758,7 @@ fn robustness(n: usize, nodes: usize, smooth_w: f64) -> anyhow::Result<()> {
     let grid = dynsoar::optim::robust::grid(n);
     let bar = indicatif::ProgressBar::new(n as u64);
     let t0 = Instant::now();
-    let res: Vec<(bool, String)> = grid
+    let res: Vec<dynsoar::optim::robust::Outcome> = grid
         .par_iter()
         .map(|&(hour, vr, pexp, hmin, i1)| {
             let r = dynsoar::optim::robust::case(hour, vr, pexp, hmin, i1, nodes, smooth_w);
@@ -767,14 +767,13 @@ fn robustness(n: usize, nodes: usize, smooth_w: f64) -> anyhow::Result<()> {
         })
         .collect();
     bar.finish_and_clear();
-    let ok = res.iter().filter(|r| r.0).count();
-    for (good, line) in &res {
-        if !good {
-            println!("  not converged: {line}");
-        }
+    let ok = res.iter().filter(|r| r.converged).count();
+    let first = res.iter().filter(|r| r.first_start).count();
+    for r in res.iter().filter(|r| !r.converged) {
+        println!("  not converged: {}", r.line);
     }
     println!(
-        "robustness: {ok}/{n} converged ({:.1} %), M = {nodes}, smoothness {smooth_w} W, {:.0} s wall",
+        "robustness: {ok}/{n} converged ({:.1} %; {first}/{n} from the default start alone, before any fallback), M = {nodes}, smoothness {smooth_w} W, {:.0} s wall",
         100.0 * ok as f64 / n as f64,
         t0.elapsed().as_secs_f64()
     );

@@ -2,7 +2,7 @@
 //! both solar readings (Table 1's 0.16 and the text's 0.64), each solved from the default
 //! initial guess (single start, one thread).
 
-use super::{problem_with_sun, solve_cycle, OcpSettings, SqpSettings};
+use super::{problem_with_sun, solve_cycle, OcpSettings, SolveStatus, SqpSettings};
 use crate::config::aircraft;
 use crate::physics::sun::paper_sun;
 use crate::physics::wind::{WindField, WindProfile};
@@ -35,8 +35,19 @@ pub fn grid(n: usize) -> Vec<(f64, f64, f64, f64, bool)> {
         .collect()
 }
 
+/// The outcome of one grid case.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outcome {
+    /// The solve converged (from the default start or one of its fallbacks).
+    pub converged: bool,
+    /// The default start converged by itself, before any fallback.
+    pub first_start: bool,
+    /// The condition, status and average net power, for reports.
+    pub line: String,
+}
+
 /// One case at day 180, 45 deg N, `H_R = 20 m`, with the control-smoothness penalty
-/// `smooth_w` (0 = the paper's problem): (converged, description).
+/// `smooth_w` (0 = the paper's problem).
 pub fn case(
     hour: f64,
     vr: f64,
@@ -45,14 +56,18 @@ pub fn case(
     i1_553: bool,
     nodes: usize,
     smooth_w: f64,
-) -> (bool, String) {
+) -> Outcome {
     let text = if i1_553 {
         aircraft::PAPER_GLIDER_I1_TOML
     } else {
         aircraft::PAPER_GLIDER_TOML
     };
     let Ok(ac) = aircraft::from_str("aircraft", text) else {
-        return (false, "aircraft".into());
+        return Outcome {
+            converged: false,
+            first_start: false,
+            line: "aircraft".into(),
+        };
     };
     let mut ocp = OcpSettings::for_aircraft(&ac.aircraft());
     ocp.nodes = nodes;
@@ -75,11 +90,20 @@ pub fn case(
         if i1_553 { 0.64 } else { 0.16 }
     );
     match solve_cycle(&p, &sqp, None) {
-        Ok(s) => (
-            s.converged,
-            format!("{d}: {} {:.2} W", s.status.as_str(), s.avg_net_power_w),
-        ),
-        Err(e) => (false, format!("{d}: error {e}")),
+        Ok(s) => Outcome {
+            converged: s.converged,
+            first_start: s
+                .starts
+                .first()
+                .map(|r| r.status == SolveStatus::Converged)
+                .unwrap_or(false),
+            line: format!("{d}: {} {:.2} W", s.status.as_str(), s.avg_net_power_w),
+        },
+        Err(e) => Outcome {
+            converged: false,
+            first_start: false,
+            line: format!("{d}: error {e}"),
+        },
     }
 }
 
