@@ -1096,7 +1096,7 @@ mod tests {
     use crate::config::{aircraft, environment};
     use crate::optim::{guess, problem_from_files, OcpSettings};
 
-    /// Every row of the QP's `A` (equalities `dc/dzeta`, inequalities `-dg/dzeta`, bounds)
+    /// Every row of the QP's `A` (equalities `dc/dzeta`, inequalities `-dg/dzeta`; not the bounds)
     /// against central differences of the transcription's rows in scaled variables, at a
     /// perturbed circle start of a dusk problem.
     #[test]

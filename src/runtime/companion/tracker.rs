@@ -208,15 +208,21 @@ pub fn advance_phase(
     let Some(h) = from_heading else {
         return Some(pred);
     };
-    // Signed shortest difference on the cycle.
-    let mut d = h - pred;
-    if d > 0.5 * plan.tf_s {
-        d -= plan.tf_s;
-    } else if d < -0.5 * plan.tf_s {
-        d += plan.tf_s;
-    }
+    let d = cycle_diff_s(h, pred, plan.tf_s);
     let lim = slew.max(0.0) * dt_s;
     Some((pred + d.clamp(-lim, lim)).rem_euclid(plan.tf_s))
+}
+
+/// Signed shortest difference `a - b` of two phases in `[0, t_f)` on the cycle, s.
+fn cycle_diff_s(a_s: f64, b_s: f64, tf_s: f64) -> f64 {
+    let d = a_s - b_s;
+    if d > 0.5 * tf_s {
+        d - tf_s
+    } else if d < -0.5 * tf_s {
+        d + tf_s
+    } else {
+        d
+    }
 }
 
 /// Cycle ends crossed by a re-join: the phase `hint_s` carried over from the previous plan
@@ -229,13 +235,7 @@ pub fn rejoin_wraps(hint_s: f64, joined_s: f64, tf_s: f64) -> i32 {
         return 0;
     }
     let from = hint_s.rem_euclid(tf_s);
-    let mut d = joined_s.rem_euclid(tf_s) - from;
-    if d > 0.5 * tf_s {
-        d -= tf_s;
-    } else if d < -0.5 * tf_s {
-        d += tf_s;
-    }
-    let to = from + d;
+    let to = from + cycle_diff_s(joined_s.rem_euclid(tf_s), from, tf_s);
     if to >= tf_s {
         1
     } else if to < 0.0 {
