@@ -379,21 +379,21 @@ fn p_values(
     let mut tf_sum = 0.0;
     for k in 0..tr.m {
         let mut h = pt.stages[k].hess.unwrap_or([[0.0; NW]; NW]);
-        // Clearance curvature: -lambda g'' with g = (h + sigma b2 sin mu - hmin)/D_h.
+        // Clearance curvature in the bank: -lambda g'' with g = (h + sigma b2 sin mu - hmin)/D_h,
+        // over interval k's rows at its two nodes (4 k + q) and at its midpoint (4 M + 2 k + q).
         let iu = tr.iu(k);
         let smu = z[iu].sin();
-        for (q, sigma) in [1.0, -1.0, 1.0, -1.0].iter().enumerate() {
-            let l = lam.get(off + 4 * k + q).copied().unwrap_or(0.0);
-            h[6][6] += l * sigma * b2 * smu / STATE_SCALE[3];
-        }
-        // Clearance between the nodes (rows 4 M + 2 k + q): its bank curvature, and the
-        // curvature of h_mid in this node's (V, gamma, t_f) from interval k (sign +) and
-        // interval k - 1 (sign -, node k is its end). Cross terms between nodes are dropped.
         let mid = off + 4 * tr.m;
-        for (q, sigma) in [1.0, -1.0].iter().enumerate() {
-            let l = lam.get(mid + 2 * k + q).copied().unwrap_or(0.0);
+        let rows = (0..4)
+            .map(|q| off + 4 * k + q)
+            .chain((0..2).map(|q| mid + 2 * k + q));
+        for (r, sigma) in rows.zip([1.0, -1.0, 1.0, -1.0, 1.0, -1.0]) {
+            let l = lam.get(r).copied().unwrap_or(0.0);
             h[6][6] += l * sigma * b2 * smu / STATE_SCALE[3];
         }
+        // The midpoint rows' curvature in this node's (V, gamma, t_f), from interval k
+        // (sign +) and interval k - 1 (sign -, node k is its end). Cross terms between nodes
+        // are dropped.
         let pair = |i: usize| {
             lam.get(mid + 2 * i).copied().unwrap_or(0.0)
                 + lam.get(mid + 2 * i + 1).copied().unwrap_or(0.0)
