@@ -363,19 +363,36 @@ fn p_layout(tr: &Transcription) -> Vec<(usize, usize)> {
     trip
 }
 
+/// Which Hessian [`p_values`] assembles.
+#[derive(Clone, Copy)]
+enum HessForm {
+    /// Stage blocks clipped to positive semidefinite (the QP's); `t_f` apart or not.
+    Convex { tf_apart: bool },
+    /// The exact stage blocks, `t_f` cross terms included: what the convex form clips,
+    /// checked against central differences of the Lagrangian's gradient in the tests.
+    #[cfg_attr(not(test), allow(dead_code))]
+    Exact,
+}
+
 fn p_values(
     tr: &Transcription,
     z: &[f64],
     pt: &Point,
     lam: &[f64],
     delta: f64,
-    tf_apart: bool,
+    hess: HessForm,
 ) -> Vec<f64> {
     let d = &tr.scale;
     let mut vals = Vec::new();
     let b2 = 0.5 * tr.problem.model.aircraft.wing_span_m;
     let off = if tr.monotone() { tr.m } else { 0 };
-    let tf_drop = tf_apart && std::env::var_os("DYNSOAR_TF_CLIP").is_none();
+    let (tf_drop, clip) = match hess {
+        HessForm::Convex { tf_apart } => (
+            tf_apart && std::env::var_os("DYNSOAR_TF_CLIP").is_none(),
+            true,
+        ),
+        HessForm::Exact => (false, false),
+    };
     let mut tf_sum = 0.0;
     for k in 0..tr.m {
         let mut h = pt.stages[k].hess.unwrap_or([[0.0; NW]; NW]);
@@ -434,8 +451,10 @@ fn p_values(
                 h9[9][r] = 0.0;
             }
             clip_psd(&h9)
-        } else {
+        } else if clip {
             clip_psd(&h)
+        } else {
+            h
         };
         for q in 0..NW {
             for r in 0..=q {
@@ -495,6 +514,39 @@ fn cosine(a: &[f64], b: &[f64]) -> f64 {
         dot / (na * nb)
     } else {
         0.0
+    }
+}
+
+/// The filter's verdict on a trial point `(f, theta)` from the current `(f0, theta_cur)`
+/// along a step whose directional derivative of `f` is `gd` (`alpha` times the QP's):
+/// Waechter-Biegler's switching rule (an f-type step needs a small violation and a
+/// descent that dominates it, then Armijo), otherwise a sufficient decrease of either
+/// measure, recorded in the filter. `theta0` is the start's violation, which sets the
+/// upper limit `1e4 max(1, theta0)` (IPOPT's) and the switching threshold.
+fn filter_accepts(
+    filter: &mut Vec<(f64, f64)>,
+    (ft, tht): (f64, f64),
+    (f0, viol): (f64, f64),
+    gd: f64,
+    theta0: f64,
+) -> bool {
+    let theta_max = 1e4 * theta0.max(1.0);
+    let theta_min = 1e-4 * theta0.max(1.0);
+    if !(ft.is_finite() && tht.is_finite()) || tht > theta_max {
+        return false;
+    }
+    if filter.iter().any(|&(th, fv)| tht >= th && ft >= fv) {
+        return false;
+    }
+    let f_type = gd < 0.0 && viol <= theta_min && -gd > viol.powf(1.1);
+    if f_type {
+        ft <= f0 + 1e-4 * gd
+    } else {
+        let acc = tht <= (1.0 - 1e-5) * viol || ft <= f0 - 1e-5 * viol;
+        if acc {
+            filter.push(((1.0 - 1e-5) * viol, f0 - 1e-5 * viol));
+        }
+        acc
     }
 }
 
@@ -697,7 +749,16 @@ pub fn solve(
         let mut elastic = false;
         let mut last_p: Vec<f64> = Vec::new();
         for _attempt in 0..4 {
-            let p_vals = p_values(tr, &z, &pt, &lam, delta, set.tf_apart);
+            let p_vals = p_values(
+                tr,
+                &z,
+                &pt,
+                &lam,
+                delta,
+                HessForm::Convex {
+                    tf_apart: set.tf_apart,
+                },
+            );
             let p_mat = p_pat.matrix(&p_vals);
             last_p = p_vals;
             let tq = Instant::now();
@@ -887,8 +948,6 @@ pub fn solve(
         let mut accepted = None;
         let te = Instant::now();
         let gd = q.iter().zip(&d).map(|(a, b)| a * b).sum::<f64>();
-        let theta_max = 1e4 * theta0.max(1.0);
-        let theta_min = 1e-4 * theta0.max(1.0);
         while alpha >= 1e-5 {
             let zt: Vec<f64> = (0..n).map(|j| z[j] + alpha * d[j] * tr.scale[j]).collect();
             let (ft, ct, gt) = tr.eval(&zt);
@@ -896,21 +955,8 @@ pub fn solve(
             let ok = if use_merit {
                 let phit = ft + nu * tht;
                 phit.is_finite() && phit <= phi_ref + 1e-4 * alpha * dphi.min(0.0)
-            } else if !(ft.is_finite() && tht.is_finite()) || tht > theta_max {
-                false
-            } else if filter.iter().any(|&(th, fv)| tht >= th && ft >= fv) {
-                false
             } else {
-                let f_type = gd < 0.0 && viol <= theta_min && alpha * (-gd) > viol.powf(1.1);
-                if f_type {
-                    ft <= pt.f + 1e-4 * alpha * gd
-                } else {
-                    let acc = tht <= (1.0 - 1e-5) * viol || ft <= pt.f - 1e-5 * viol;
-                    if acc {
-                        filter.push(((1.0 - 1e-5) * viol, pt.f - 1e-5 * viol));
-                    }
-                    acc
-                }
+                filter_accepts(&mut filter, (ft, tht), (pt.f, viol), alpha * gd, theta0)
             };
             if ok {
                 // Extrapolation: the convexified model over-estimates curvature, so a full
@@ -1149,5 +1195,76 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The exact Hessian (the EQP's) against central differences of the Lagrangian's
+    /// gradient `q + A^T (y, lambda)`, at a perturbed circle with deterministic multipliers.
+    /// The midpoint clearance rows get `lambda = 0` here: their cross-node curvature is not
+    /// assembled.
+    #[test]
+    fn exact_hessian_matches_central_differences_of_the_lagrangian_gradient() {
+        let ac = aircraft::load_or_default(None).unwrap();
+        let env = environment::load_or_default(None).unwrap();
+        let mut ocp = OcpSettings::for_aircraft(&ac.aircraft());
+        ocp.nodes = 8;
+        let p = problem_from_files(&ac, &env, ocp);
+        let tr = Transcription::new(&p, 1.0);
+        let st = &guess::default_starts(&p, false)[0];
+        let mut z = guess::circle(&tr, st);
+        for (j, v) in z.iter_mut().enumerate() {
+            *v += 0.05 * tr.scale[j] * ((j as f64) * 1.7).sin();
+        }
+        let n = tr.n();
+        let (ne, ni) = (tr.n_eq(), tr.n_ineq());
+        let y: Vec<f64> = (0..ne).map(|i| ((i as f64) * 0.9).cos()).collect();
+        let mid = ni - 2 * tr.m;
+        let lam: Vec<f64> = (0..ni)
+            .map(|i| {
+                if i < mid {
+                    0.5 + ((i as f64) * 1.3).sin().abs()
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let lay = qp_layout(&tr);
+        let grad_l = |z: &[f64]| {
+            let pt = evaluate(&tr, z, &y, &lam);
+            let mut g = grad_q(&tr, z, &pt);
+            let (vals, _) = qp_a_b(&tr, &lay, z, &pt);
+            for (&(r, c), v) in lay.trip.iter().zip(&vals) {
+                if r < ne {
+                    g[c] += v * y[r];
+                } else if r < ne + ni {
+                    g[c] += v * lam[r - ne];
+                }
+            }
+            g
+        };
+        let pt = evaluate(&tr, &z, &y, &lam);
+        let vals = p_values(&tr, &z, &pt, &lam, 0.0, HessForm::Exact);
+        let mut hd = vec![vec![0.0; n]; n];
+        for (&(r, c), v) in p_layout(&tr).iter().zip(&vals) {
+            hd[r][c] += v;
+            if r != c {
+                hd[c][r] += v;
+            }
+        }
+        let mut worst = 0.0f64;
+        for j in 0..n {
+            let h = 1e-5;
+            let mut zp = z.clone();
+            let mut zm = z.clone();
+            zp[j] += h * tr.scale[j];
+            zm[j] -= h * tr.scale[j];
+            let (gp, gm) = (grad_l(&zp), grad_l(&zm));
+            for r in 0..n {
+                let fd = (gp[r] - gm[r]) / (2.0 * h);
+                let err = (fd - hd[r][j]).abs() / (1.0 + fd.abs());
+                worst = worst.max(err);
+                assert!(err < 1e-4, "H[{r}][{j}]: fd {fd} exact {}", hd[r][j]);
+            }
+        }
+        assert!(worst.is_finite());
     }
 }
