@@ -37,6 +37,10 @@
 //! and the Lagrangian stationarity `|grad f + J^T mult|_inf` and the complementarity
 //! `max |lambda_i g_i|`, both divided by `s_d = max(1, |mult|_inf / 100)`, `<= tol_kkt`.
 //! `DYNSOAR_SQP_TRACE=1` prints one line per iteration on stderr (a debugging aid).
+//!
+//! The QPs are solved without iterative refinement of Clarabel's KKT solves (see
+//! `qp_settings`); after a QP that does not solve, the run refines from then on
+//! (`DYNSOAR_QP_REFINE=1` refines from the start, for comparison).
 
 #![allow(clippy::needless_range_loop)]
 
@@ -565,24 +569,27 @@ fn clamp_to_bounds(tr: &Transcription, z: &mut [f64]) {
 
 type QpOut = Result<(SolverStatus, Vec<f64>, Vec<f64>), OptimError>;
 
-fn qp_settings(deadline: Option<Instant>) -> DefaultSettings<f64> {
+/// Clarabel's settings for the SQP's QPs. `refine`: iterative refinement of the KKT solves
+/// (to 1e-10). Without it each interior-point iteration is one factorisation and two
+/// triangular solves; measured with `dynsoar bench optimizer`, 15-27 % less time per solve
+/// at M = 50, 100 and 200 with the same iterations (within one) and objectives, and the
+/// first 100 conditions of the robustness grid unchanged (100/100, 93 from the default
+/// start). The SQP turns it on for the rest of a run after any QP that does not solve.
+fn qp_settings(deadline: Option<Instant>, refine: bool) -> DefaultSettings<f64> {
     let mut settings = DefaultSettings::<f64> {
         verbose: false,
         presolve_enable: false,
         input_sparse_dropzeros: false,
         max_iter: 100,
+        iterative_refinement_enable: refine,
+        iterative_refinement_reltol: 1e-10,
+        iterative_refinement_abstol: 1e-11,
         ..DefaultSettings::default()
     };
     if let Some(dl) = deadline {
         let rem = dl.saturating_duration_since(Instant::now()).as_secs_f64();
         settings.time_limit = rem.max(1e-3);
     }
-    // Iterative refinement of the KKT solves to 1e-10 instead of Clarabel's 1e-13: the
-    // triangular solves of the refinement were about a quarter of the run time; measured,
-    // 11 % less time per SQP iteration at M = 100, the same iterations and objective, and the
-    // robustness grid unchanged (195/200).
-    settings.iterative_refinement_reltol = 1e-10;
-    settings.iterative_refinement_abstol = 1e-11;
     settings
 }
 
@@ -595,7 +602,8 @@ fn solve_qp(
     cones: &[SupportedConeT<f64>],
     deadline: Option<Instant>,
 ) -> QpOut {
-    let mut solver = DefaultSolver::new(p, q, a, b, cones, qp_settings(deadline))
+    // The elastic QP is the fallback of a failed one: always refined.
+    let mut solver = DefaultSolver::new(p, q, a, b, cones, qp_settings(deadline, true))
         .map_err(|e| OptimError::Backend(format!("{e:?}")))?;
     solver.solve();
     Ok((
@@ -725,6 +733,7 @@ pub fn solve(
     };
     let mut cached: Option<DefaultSolver<f64>> = None;
     let fresh_qp = std::env::var_os("DYNSOAR_FRESH_QP").is_some();
+    let mut refine = std::env::var_os("DYNSOAR_QP_REFINE").is_some();
     let theta0 = l1_violation(&pt.c, &pt.g);
 
     let mut status = SolveStatus::MaxIterations;
@@ -787,9 +796,15 @@ pub fn solve(
                     Err(e) => Err(OptimError::Backend(format!("{e:?}"))),
                 }
             } else {
-                let mut sv =
-                    DefaultSolver::new(&p_mat, &q, &a_mat, &b, &cones, qp_settings(set.deadline))
-                        .map_err(|e| OptimError::Backend(format!("{e:?}")))?;
+                let mut sv = DefaultSolver::new(
+                    &p_mat,
+                    &q,
+                    &a_mat,
+                    &b,
+                    &cones,
+                    qp_settings(set.deadline, refine),
+                )
+                .map_err(|e| OptimError::Backend(format!("{e:?}")))?;
                 sv.solve();
                 let out = (
                     sv.solution.status,
@@ -813,6 +828,14 @@ pub fn solve(
                     elastic = true;
                 }
                 SolverStatus::MaxTime => break,
+                _ if cached.is_some() && !refine => {
+                    // Refine the KKT solves from here on, in a fresh solver.
+                    if trace {
+                        eprintln!("   qp {last_status:?} without refinement: refined from now on");
+                    }
+                    refine = true;
+                    cached = None;
+                }
                 _ if cached.is_some() => {
                     // The cached solver keeps the equilibration of its first QP; after a
                     // large step that scaling can stall it (one interior-point iteration):
@@ -822,7 +845,10 @@ pub fn solve(
                     }
                     cached = None;
                 }
-                _ => delta = (delta * 10.0).max(1e-3),
+                _ => {
+                    refine = true;
+                    delta = (delta * 10.0).max(1e-3);
+                }
             }
         }
         let Some((d, zq)) = sol else {
