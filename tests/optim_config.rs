@@ -22,8 +22,8 @@ fn default_file_matches_the_library_defaults() {
     let s = f.sqp_settings();
     let d = SqpSettings::default();
     assert_eq!(
-        (s.max_iter, s.tol_kkt, s.tol_feas),
-        (d.max_iter, d.tol_kkt, d.tol_feas)
+        (s.max_iter, s.tol_kkt, s.tol_feas, s.hessian_every),
+        (d.max_iter, d.tol_kkt, d.tol_feas, d.hessian_every)
     );
     assert!(solver::load_or_default(None).is_ok());
 }
@@ -36,6 +36,7 @@ fn bad_files_are_refused_naming_the_key() {
         ("[ocp]\nnodez = 30\n", "nodez"),
         ("[ocp]\nnodes = 3\n", "ocp.nodes"),
         ("[sqp]\ntol_kkt = -1.0\n", "sqp.tol_kkt"),
+        ("[sqp]\nhessian_every = 0\n", "sqp.hessian_every"),
         ("[ocp]\ntf_min_s = 20.0\ntf_max_s = 10.0\n", "ocp.tf_min_s"),
         ("[foo]\n", "foo"),
     ] {

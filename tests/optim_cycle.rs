@@ -256,20 +256,32 @@ fn kkt_conditions_hold_independently_of_the_solver_report() {
     assert!(worst / s_d < 5e-3, "stationarity {worst} (s_d {s_d})");
 }
 
+/// A warm start from the M = 100 dusk cycle, re-meshed to M = 30 and under a 0.5 m/s
+/// stronger wind, converges without fallbacks to a cycle near the one it started from and at
+/// least as good as the default start's. The iteration count is not asserted: how many
+/// iterations a start takes depends on the local optimum it reaches (measured: the warm start
+/// ends 6-9 W above the cold one, in more iterations; `dynsoar bench optimizer` reports warm
+/// and cold times).
 #[test]
 fn warm_start_from_another_node_count_and_a_changed_wind() {
-    let (p, s) = dusk();
+    let (_, s) = dusk();
     let p2 = dusk_problem(30).with_wind_scaled(8.5 / 8.0);
     let w = solve_cycle(&p2, &single(), Some(s)).unwrap();
+    let c = solve_cycle(&p2, &single(), None).unwrap();
+    println!(
+        "warm: {} iterations, {:.2} W, t_f {:.2} s; cold: {} iterations, {:.2} W, t_f {:.2} s; previous {:.2} W, t_f {:.2} s",
+        w.iterations, w.avg_net_power_w, w.tf_s, c.iterations, c.avg_net_power_w, c.tf_s, s.avg_net_power_w, s.tf_s
+    );
     assert!(w.converged, "{:?}", w.status);
     assert_eq!(w.controls.len(), 30);
+    assert_eq!(w.starts.len(), 1, "the warm start needed no fallback");
     assert!(
-        w.iterations <= s.iterations,
-        "warm {} cold {}",
-        w.iterations,
-        s.iterations
+        w.avg_net_power_w >= c.avg_net_power_w - 0.5,
+        "warm {} W, cold {} W",
+        w.avg_net_power_w,
+        c.avg_net_power_w
     );
-    let _ = p;
+    assert!((w.tf_s - s.tf_s).abs() < 0.25 * s.tf_s);
 }
 
 #[test]

@@ -777,6 +777,16 @@ fn robustness(n: usize, nodes: usize, smooth_w: f64) -> anyhow::Result<()> {
         100.0 * ok as f64 / n as f64,
         t0.elapsed().as_secs_f64()
     );
+    let conv: Vec<&dynsoar::optim::robust::Outcome> = res.iter().filter(|r| r.converged).collect();
+    let mean = |f: &dyn Fn(&dynsoar::optim::robust::Outcome) -> f64| {
+        conv.iter().map(|r| f(r)).sum::<f64>() / conv.len().max(1) as f64
+    };
+    println!(
+        "  over the converged cases: mean P_avg {:.2} W, mean {:.0} SQP iterations and {:.0} ms of solve (one thread each)",
+        mean(&|r| r.avg_net_power_w),
+        mean(&|r| r.iterations as f64),
+        mean(&|r| r.solve_ms)
+    );
     Ok(())
 }
 

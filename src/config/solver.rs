@@ -82,6 +82,9 @@ pub struct SqpFile {
     pub multistart: Option<bool>,
     /// Threads (0 = all cores). Range 0-256.
     pub threads: Option<usize>,
+    /// Recompute the second derivatives every this many SQP iterations (lagged Hessian in
+    /// between). Range 1-100.
+    pub hessian_every: Option<usize>,
 }
 
 impl SolverFile {
@@ -132,6 +135,13 @@ impl SolverFile {
         opt("sqp.tol_feas", s.tol_feas, 1e-12, 1.0, "")?;
         opt("sqp.time_limit_s", s.time_limit_s, 0.001, 3600.0, " s")?;
         opt("sqp.threads", s.threads.map(|v| v as f64), 0.0, 256.0, "")?;
+        opt(
+            "sqp.hessian_every",
+            s.hessian_every.map(|v| v as f64),
+            1.0,
+            100.0,
+            "",
+        )?;
         Ok(())
     }
 
@@ -206,6 +216,9 @@ impl SolverFile {
         }
         if let Some(v) = q.threads {
             s.threads = v;
+        }
+        if let Some(v) = q.hessian_every {
+            s.hessian_every = v;
         }
         s
     }

@@ -229,6 +229,12 @@ pub struct SqpSettings {
     /// Keep `t_f` out of the per-block Hessian clipping (default; see [`sqp`]). `false`
     /// clips every stage block with its `t_f` row, as in session 2 (kept for comparison).
     pub tf_apart: bool,
+    /// Recompute the stages' second derivatives every this many iterations (1 = every
+    /// iteration); in between the Hessian is lagged: the kept second derivatives with the
+    /// current multipliers, while values and first derivatives are always current. Default 2:
+    /// on the first 40 conditions of the robustness grid at M = 100, 34 % less solve time than
+    /// 1 with the same convergence (40/40) and mean objective (+0.5 W), see README.
+    pub hessian_every: usize,
 }
 
 impl Default for SqpSettings {
@@ -241,6 +247,7 @@ impl Default for SqpSettings {
             multistart: true,
             threads: 0,
             tf_apart: true,
+            hessian_every: 2,
         }
     }
 }

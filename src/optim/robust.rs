@@ -44,6 +44,12 @@ pub struct Outcome {
     pub first_start: bool,
     /// The condition, status and average net power, for reports.
     pub line: String,
+    /// Average net power of the returned cycle, W (NaN after an error).
+    pub avg_net_power_w: f64,
+    /// Solve time of the case (every start it ran), ms.
+    pub solve_ms: f64,
+    /// SQP iterations over every start it ran.
+    pub iterations: usize,
 }
 
 /// One case at day 180, 45 deg N, `H_R = 20 m`, with the control-smoothness penalty
@@ -67,6 +73,9 @@ pub fn case(
             converged: false,
             first_start: false,
             line: "aircraft".into(),
+            avg_net_power_w: f64::NAN,
+            solve_ms: 0.0,
+            iterations: 0,
         };
     };
     let mut ocp = OcpSettings::for_aircraft(&ac.aircraft());
@@ -98,11 +107,22 @@ pub fn case(
                 .map(|r| r.status == SolveStatus::Converged)
                 .unwrap_or(false),
             line: format!("{d}: {} {:.2} W", s.status.as_str(), s.avg_net_power_w),
+            avg_net_power_w: s.avg_net_power_w,
+            solve_ms: s.solve_ms,
+            iterations: s
+                .starts
+                .iter()
+                .map(|r| r.iterations)
+                .sum::<usize>()
+                .max(s.iterations),
         },
         Err(e) => Outcome {
             converged: false,
             first_start: false,
             line: format!("{d}: error {e}"),
+            avg_net_power_w: f64::NAN,
+            solve_ms: 0.0,
+            iterations: 0,
         },
     }
 }

@@ -36,7 +36,8 @@
 //! Termination (all in scaled variables and rows): constraint violation `<= tol_feas`,
 //! and the Lagrangian stationarity `|grad f + J^T mult|_inf` and the complementarity
 //! `max |lambda_i g_i|`, both divided by `s_d = max(1, |mult|_inf / 100)`, `<= tol_kkt`.
-//! `DYNSOAR_SQP_TRACE=1` prints one line per iteration on stderr (a debugging aid).
+//! `DYNSOAR_SQP_TRACE=1` prints one line per iteration on stderr (a debugging aid);
+//! `DYNSOAR_HESSIAN_EVERY=K` overrides [`SqpSettings::hessian_every`] (for comparisons).
 //!
 //! The QPs are solved without iterative refinement of Clarabel's KKT solves (see
 //! `qp_settings`); after a QP that does not solve, the run refines from then on
@@ -44,7 +45,9 @@
 
 #![allow(clippy::needless_range_loop)]
 
-use super::transcription::{StageEval, Transcription, NW, STATE_SCALE};
+use super::transcription::{
+    stage_lagrangian_hess, StageCurvature, StageEval, Transcription, NW, STATE_SCALE,
+};
 use super::{Multipliers, OptimError, SolveStatus, SqpSettings};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
@@ -140,15 +143,35 @@ struct Point {
     stages: Vec<StageEval>,
 }
 
-fn evaluate(tr: &Transcription, z: &[f64], y: &[f64], lam: &[f64]) -> Point {
-    let _ = lam;
-    let stages: Vec<StageEval> = (0..tr.m)
-        .map(|k| {
-            let w = tr.stage_vars(z, k);
-            let yk: [f64; 6] = std::array::from_fn(|i| y.get(6 * k + i).copied().unwrap_or(0.0));
-            tr.stage_hess(&w, &yk)
-        })
-        .collect();
+/// Values, first derivatives and stage Lagrangian Hessians at `z` with the defect
+/// multipliers `y`. The stages' second derivatives come from `curv` (computed at an earlier
+/// iterate: a lagged Hessian, combined with the current multipliers) unless `refresh`, when
+/// they are computed here and kept; first derivatives are always current.
+fn evaluate(
+    tr: &Transcription,
+    z: &[f64],
+    y: &[f64],
+    curv: &mut Vec<StageCurvature>,
+    refresh: bool,
+) -> Point {
+    let refresh = refresh || curv.len() != tr.m;
+    if refresh {
+        curv.clear();
+    }
+    let mut stages = Vec::with_capacity(tr.m);
+    for k in 0..tr.m {
+        let w = tr.stage_vars(z, k);
+        let yk: [f64; 6] = std::array::from_fn(|i| y.get(6 * k + i).copied().unwrap_or(0.0));
+        let mut ev = if refresh {
+            let (ev, c) = tr.stage_curvature(&w);
+            curv.push(c);
+            ev
+        } else {
+            tr.stage_jac(&w)
+        };
+        ev.hess = Some(stage_lagrangian_hess(&curv[k], &yk));
+        stages.push(ev);
+    }
     let xe: Vec<[f64; 6]> = stages.iter().map(|s| s.x_end).collect();
     let (c, g) = tr.rows_from_stages(z, &xe);
     let f = stages.iter().map(|s| s.obj).sum::<f64>() + tr.rate_penalty(z);
@@ -715,7 +738,14 @@ pub fn solve(
     let mut qp_ms = 0.0;
     let mut eval_ms = 0.0;
     let te = Instant::now();
-    let mut pt = evaluate(tr, &z, &y, &lam);
+    let mut curv: Vec<StageCurvature> = Vec::new();
+    let mut curv_age = 0usize;
+    let hessian_every = std::env::var("DYNSOAR_HESSIAN_EVERY")
+        .ok()
+        .and_then(|v| v.parse::<usize>().ok())
+        .unwrap_or(set.hessian_every)
+        .max(1);
+    let mut pt = evaluate(tr, &z, &y, &mut curv, true);
     eval_ms += te.elapsed().as_secs_f64() * 1e3;
     let mut nu = 1.0f64;
     let mut delta = 1e-4f64;
@@ -1143,7 +1173,13 @@ pub fn solve(
             delta
         };
         let te = Instant::now();
-        pt = evaluate(tr, &z, &y, &lam);
+        // Second derivatives every `hessian_every` iterations, first derivatives every one.
+        curv_age += 1;
+        let refresh = curv_age >= hessian_every;
+        if refresh {
+            curv_age = 0;
+        }
+        pt = evaluate(tr, &z, &y, &mut curv, refresh);
         eval_ms += te.elapsed().as_secs_f64() * 1e3;
         iterations = it + 1;
     }
@@ -1188,7 +1224,7 @@ mod tests {
         let n = tr.n();
         let (ne, ni) = (tr.n_eq(), tr.n_ineq());
         let lay = qp_layout(&tr);
-        let pt = evaluate(&tr, &z, &vec![0.0; ne], &vec![0.0; ni]);
+        let pt = evaluate(&tr, &z, &vec![0.0; ne], &mut Vec::new(), true);
         let (vals, _) = qp_a_b(&tr, &lay, &z, &pt);
         let mut a = vec![vec![0.0; n]; ne + ni];
         for (&(r, c), v) in lay.trip.iter().zip(&vals) {
@@ -1255,7 +1291,7 @@ mod tests {
             .collect();
         let lay = qp_layout(&tr);
         let grad_l = |z: &[f64]| {
-            let pt = evaluate(&tr, z, &y, &lam);
+            let pt = evaluate(&tr, z, &y, &mut Vec::new(), true);
             let mut g = grad_q(&tr, z, &pt);
             let (vals, _) = qp_a_b(&tr, &lay, z, &pt);
             for (&(r, c), v) in lay.trip.iter().zip(&vals) {
@@ -1267,7 +1303,7 @@ mod tests {
             }
             g
         };
-        let pt = evaluate(&tr, &z, &y, &lam);
+        let pt = evaluate(&tr, &z, &y, &mut Vec::new(), true);
         let vals = p_values(&tr, &z, &pt, &lam, 0.0, HessForm::Exact);
         let mut hd = vec![vec![0.0; n]; n];
         for (&(r, c), v) in p_layout(&tr).iter().zip(&vals) {

@@ -69,6 +69,33 @@ pub struct StageEval {
     pub hess: Option<[[f64; NW]; NW]>,
 }
 
+/// Second derivatives of one stage's outputs over its variables `w` (physical units; the
+/// rows and columns of `x_0, y_0` are zero, see [`Transcription::stage_curvature`]).
+#[derive(Clone, Debug)]
+pub struct StageCurvature {
+    /// `d2 F_i / dw2` for the six end-state components.
+    pub outputs: [[[f64; NW]; NW]; 6],
+    /// `d2 f_k / dw2` of the stage's objective contribution.
+    pub objective: [[f64; NW]; NW],
+}
+
+/// The Hessian of the stage Lagrangian `f_k - sum_i y_i F_i / D_x,i` from the stage's
+/// second derivatives.
+pub fn stage_lagrangian_hess(curv: &StageCurvature, y: &[f64; 6]) -> [[f64; NW]; NW] {
+    let mut hess = curv.objective;
+    for (i, out) in curv.outputs.iter().enumerate() {
+        let wgt = -y[i] / STATE_SCALE[i];
+        if wgt != 0.0 {
+            for (hr, or) in hess.iter_mut().zip(out) {
+                for (h, o) in hr.iter_mut().zip(or) {
+                    *h += wgt * o;
+                }
+            }
+        }
+    }
+    hess
+}
+
 /// The transcribed problem for one turn sign.
 #[derive(Clone, Debug)]
 pub struct Transcription<'a> {
@@ -242,12 +269,21 @@ impl<'a> Transcription<'a> {
     /// Stage values, first derivatives and the Hessian of the stage Lagrangian
     /// `f_k - sum_i y_i F_i / D_x,i` (second-order duals). `y` are the defect multipliers of
     /// this interval.
+    pub fn stage_hess(&self, w: &[f64; NW], y: &[f64; 6]) -> StageEval {
+        let (mut ev, curv) = self.stage_curvature(w);
+        ev.hess = Some(stage_lagrangian_hess(&curv, y));
+        ev
+    }
+
+    /// Stage values, first derivatives and the second derivatives of every output
+    /// (second-order duals), from which [`stage_lagrangian_hess`] forms the stage Lagrangian's
+    /// Hessian for any multipliers.
     ///
     /// Eq. 7 does not depend on the horizontal position (the wind depends on `h` only), so
     /// `x_end = x_0 + dx(...)`, `y_end = y_0 + dy(...)` and nothing else depends on `x_0, y_0`:
     /// the duals carry the other 8 stage variables only (64 instead of 100 second
     /// derivatives), and the position columns are filled in exactly.
-    pub fn stage_hess(&self, w: &[f64; NW], y: &[f64; 6]) -> StageEval {
+    pub fn stage_curvature(&self, w: &[f64; NW]) -> (StageEval, StageCurvature) {
         /// Stage variables other than `x_0` (4) and `y_0` (5).
         const ACTIVE: [usize; 8] = [0, 1, 2, 3, 6, 7, 8, 9];
         const NA: usize = 8;
@@ -263,41 +299,43 @@ impl<'a> Transcription<'a> {
             });
         let (xe, e, obj) = self.stage_generic(&wd);
         let mut jac = [[0.0; NW]; 6];
-        let mut hess = [[0.0; NW]; NW];
+        let mut curv = StageCurvature {
+            outputs: [[[0.0; NW]; NW]; 6],
+            objective: [[0.0; NW]; NW],
+        };
+        let spread = |v2: &Derivative<f64, f64, nalgebra::Const<NA>, nalgebra::Const<NA>>,
+                      out: &mut [[f64; NW]; NW]| {
+            let h = v2.unwrap_generic(c, c);
+            for (r, &jr) in ACTIVE.iter().enumerate() {
+                for (q, &jq) in ACTIVE.iter().enumerate() {
+                    out[jr][jq] = h[(r, q)];
+                }
+            }
+        };
         for i in 0..6 {
             let d = xe[i].v1.unwrap_generic(nalgebra::U1, c);
             for (p, &j) in ACTIVE.iter().enumerate() {
                 jac[i][j] = d[p];
             }
-            let wgt = -y[i] / STATE_SCALE[i];
-            if wgt != 0.0 {
-                let h = xe[i].v2.unwrap_generic(c, c);
-                for (r, &jr) in ACTIVE.iter().enumerate() {
-                    for (q, &jq) in ACTIVE.iter().enumerate() {
-                        hess[jr][jq] += wgt * h[(r, q)];
-                    }
-                }
-            }
+            spread(&xe[i].v2, &mut curv.outputs[i]);
         }
         jac[4][4] = 1.0;
         jac[5][5] = 1.0;
         let og = obj.v1.unwrap_generic(nalgebra::U1, c);
-        let oh = obj.v2.unwrap_generic(c, c);
+        spread(&obj.v2, &mut curv.objective);
         let mut obj_grad = [0.0; NW];
         for (r, &jr) in ACTIVE.iter().enumerate() {
             obj_grad[jr] = og[r];
-            for (q, &jq) in ACTIVE.iter().enumerate() {
-                hess[jr][jq] += oh[(r, q)];
-            }
         }
-        StageEval {
+        let ev = StageEval {
             x_end: xe.map(|v| v.re),
             energy: e.map(|v| v.re),
             obj: obj.re,
             jac,
             obj_grad,
-            hess: Some(hess),
-        }
+            hess: None,
+        };
+        (ev, curv)
     }
 
     /// The variable vector of a solution with this transcription's node count.
