@@ -69,6 +69,11 @@ pub struct StageEval {
     pub hess: Option<[[f64; NW]; NW]>,
 }
 
+/// Stage variables other than `x_0` (4) and `y_0` (5): the ones the dual numbers carry.
+const ACTIVE: [usize; 8] = [0, 1, 2, 3, 6, 7, 8, 9];
+/// Their number.
+const NA: usize = 8;
+
 /// Second derivatives of one stage's outputs over its variables `w` (physical units; the
 /// rows and columns of `x_0, y_0` are zero, see [`Transcription::stage_curvature`]).
 #[derive(Clone, Debug)]
@@ -237,31 +242,38 @@ impl<'a> Transcription<'a> {
         self.stage_generic(w)
     }
 
-    /// Stage values with first derivatives (forward duals).
+    /// Stage values with first derivatives (forward duals over the 8 stage variables other
+    /// than the position, whose columns are exact: see [`Transcription::stage_curvature`]).
     pub fn stage_jac(&self, w: &[f64; NW]) -> StageEval {
-        let wd: [DualSVec64<NW>; NW] = std::array::from_fn(|i| {
-            DualSVec64::new(
-                w[i],
-                Derivative::derivative_generic(nalgebra::Const::<NW>, nalgebra::U1, i),
-            )
-        });
+        let c = nalgebra::Const::<NA>;
+        let wd: [DualSVec64<NA>; NW] =
+            std::array::from_fn(|i| match ACTIVE.iter().position(|&a| a == i) {
+                Some(p) => {
+                    DualSVec64::new(w[i], Derivative::derivative_generic(c, nalgebra::U1, p))
+                }
+                None => DualSVec64::from_re(w[i]),
+            });
         let (xe, e, obj) = self.stage_generic(&wd);
         let mut jac = [[0.0; NW]; 6];
         for (i, row) in jac.iter_mut().enumerate() {
-            let d = xe[i]
-                .eps
-                .unwrap_generic(nalgebra::Const::<NW>, nalgebra::U1);
-            for j in 0..NW {
-                row[j] = d[j];
+            let d = xe[i].eps.unwrap_generic(c, nalgebra::U1);
+            for (p, &j) in ACTIVE.iter().enumerate() {
+                row[j] = d[p];
             }
         }
-        let og = obj.eps.unwrap_generic(nalgebra::Const::<NW>, nalgebra::U1);
+        jac[4][4] = 1.0;
+        jac[5][5] = 1.0;
+        let og = obj.eps.unwrap_generic(c, nalgebra::U1);
+        let mut obj_grad = [0.0; NW];
+        for (p, &j) in ACTIVE.iter().enumerate() {
+            obj_grad[j] = og[p];
+        }
         StageEval {
             x_end: xe.map(|v| v.re),
             energy: e.map(|v| v.re),
             obj: obj.re,
             jac,
-            obj_grad: std::array::from_fn(|j| og[j]),
+            obj_grad,
             hess: None,
         }
     }
@@ -284,9 +296,6 @@ impl<'a> Transcription<'a> {
     /// the duals carry the other 8 stage variables only (64 instead of 100 second
     /// derivatives), and the position columns are filled in exactly.
     pub fn stage_curvature(&self, w: &[f64; NW]) -> (StageEval, StageCurvature) {
-        /// Stage variables other than `x_0` (4) and `y_0` (5).
-        const ACTIVE: [usize; 8] = [0, 1, 2, 3, 6, 7, 8, 9];
-        const NA: usize = 8;
         let c = nalgebra::Const::<NA>;
         let wd: [Dual2SVec64<NA>; NW] =
             std::array::from_fn(|i| match ACTIVE.iter().position(|&a| a == i) {
