@@ -7,7 +7,9 @@
 //!
 //! is solved by Clarabel (zero cone for the equalities, nonnegative cone for the rest, as
 //! `A d + s = b`). `H` is the Hessian of the Lagrangian `f + y^T c - lambda^T g`, assembled
-//! from exact stage-wise 10 x 10 blocks (second-order dual numbers through RK4 and eq. 7) plus
+//! from exact stage-wise 10 x 10 blocks (second-order dual numbers through RK4 and eq. 7;
+//! the second derivatives recomputed every [`SqpSettings::hessian_every`] iterations and
+//! combined with the current multipliers in between) plus
 //! the clearance rows' curvature, each block made positive semidefinite by clipping its
 //! negative eigenvalues to 0; `delta` is a proximal term adapted to the line search (large
 //! after short steps, small after full steps). `t_f` is kept out of the clipping: its cross
@@ -1202,25 +1204,36 @@ mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
     use crate::config::{aircraft, environment};
-    use crate::optim::{guess, problem_from_files, OcpSettings};
+    use crate::optim::{guess, problem_from_files, CycleProblem, OcpSettings};
+
+    /// The shipped dusk case with `nodes` intervals.
+    fn dusk(nodes: usize) -> CycleProblem {
+        let ac = aircraft::load_or_default(None).unwrap();
+        let env = environment::load_or_default(None).unwrap();
+        let mut ocp = OcpSettings::for_aircraft(&ac.aircraft());
+        ocp.nodes = nodes;
+        problem_from_files(&ac, &env, ocp)
+    }
+
+    /// The default circle start with a deterministic perturbation, so that gamma, mu and the
+    /// climb rates are not zero.
+    fn perturbed_start(p: &CycleProblem, tr: &Transcription) -> Vec<f64> {
+        let st = &guess::default_starts(p, false)[0];
+        let mut z = guess::circle(tr, st);
+        for (j, v) in z.iter_mut().enumerate() {
+            *v += 0.05 * tr.scale[j] * ((j as f64) * 1.7).sin();
+        }
+        z
+    }
 
     /// Every row of the QP's `A` (equalities `dc/dzeta`, inequalities `-dg/dzeta`; not the bounds)
     /// against central differences of the transcription's rows in scaled variables, at a
     /// perturbed circle start of a dusk problem.
     #[test]
     fn qp_matrix_matches_central_differences_of_the_rows() {
-        let ac = aircraft::load_or_default(None).unwrap();
-        let env = environment::load_or_default(None).unwrap();
-        let mut ocp = OcpSettings::for_aircraft(&ac.aircraft());
-        ocp.nodes = 12;
-        let p = problem_from_files(&ac, &env, ocp);
+        let p = dusk(12);
         let tr = Transcription::new(&p, 1.0);
-        let st = &guess::default_starts(&p, false)[0];
-        let mut z = guess::circle(&tr, st);
-        for (j, v) in z.iter_mut().enumerate() {
-            // Deterministic perturbation so that gamma, mu and the climb rates are not zero.
-            *v += 0.05 * tr.scale[j] * ((j as f64) * 1.7).sin();
-        }
+        let z = perturbed_start(&p, &tr);
         let n = tr.n();
         let (ne, ni) = (tr.n_eq(), tr.n_ineq());
         let lay = qp_layout(&tr);
@@ -1259,23 +1272,16 @@ mod tests {
         }
     }
 
-    /// The exact Hessian (the EQP's) against central differences of the Lagrangian's
-    /// gradient `q + A^T (y, lambda)`, at a perturbed circle with deterministic multipliers.
+    /// The exact Hessian (the stage blocks before the QP clips them) against central
+    /// differences of the Lagrangian's gradient `q + A^T (y, lambda)`, at a perturbed circle
+    /// with deterministic multipliers.
     /// The midpoint clearance rows get `lambda = 0` here: their cross-node curvature is not
     /// assembled.
     #[test]
     fn exact_hessian_matches_central_differences_of_the_lagrangian_gradient() {
-        let ac = aircraft::load_or_default(None).unwrap();
-        let env = environment::load_or_default(None).unwrap();
-        let mut ocp = OcpSettings::for_aircraft(&ac.aircraft());
-        ocp.nodes = 8;
-        let p = problem_from_files(&ac, &env, ocp);
+        let p = dusk(8);
         let tr = Transcription::new(&p, 1.0);
-        let st = &guess::default_starts(&p, false)[0];
-        let mut z = guess::circle(&tr, st);
-        for (j, v) in z.iter_mut().enumerate() {
-            *v += 0.05 * tr.scale[j] * ((j as f64) * 1.7).sin();
-        }
+        let z = perturbed_start(&p, &tr);
         let n = tr.n();
         let (ne, ni) = (tr.n_eq(), tr.n_ineq());
         let y: Vec<f64> = (0..ne).map(|i| ((i as f64) * 0.9).cos()).collect();
