@@ -429,3 +429,51 @@ fn cli_warns_when_the_wind_floor_is_not_below_the_clearance() {
         "stderr: {err}"
     );
 }
+
+/// `dynsoar bench optimizer --robustness N` reports the convergence rate, how the default
+/// start alone ended when it did not converge, and the means over the converged cases; the
+/// counts it prints agree with each other.
+#[test]
+fn robustness_report_counts_agree() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_dynsoar"))
+        .args([
+            "bench",
+            "optimizer",
+            "--robustness",
+            "4",
+            "--robustness-nodes",
+            "12",
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("robustness: "))
+        .unwrap_or_else(|| panic!("no summary in {text}"));
+    // "robustness: K/4 converged (..; F/4 from the default start alone, ..."
+    let num = |s: &str| s.trim().parse::<usize>().unwrap();
+    let ok = num(line["robustness: ".len()..].split('/').next().unwrap());
+    let first = num(line.split("; ").nth(1).unwrap().split('/').next().unwrap());
+    assert!(first <= ok && ok <= 4, "{line}");
+    let rescued = text
+        .lines()
+        .filter(|l| l.contains("rescued by a fallback"))
+        .count();
+    let failed = text
+        .lines()
+        .filter(|l| l.contains("not converged:"))
+        .count();
+    assert_eq!(rescued, ok - first, "{text}");
+    assert_eq!(failed, 4 - ok, "{text}");
+    if ok > 0 {
+        assert!(
+            text.contains("over the converged cases: mean P_avg"),
+            "{text}"
+        );
+    }
+    if first < 4 {
+        assert!(text.contains("the default start alone ended: "), "{text}");
+    }
+}

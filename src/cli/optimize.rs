@@ -777,6 +777,23 @@ fn robustness(n: usize, nodes: usize, smooth_w: f64) -> anyhow::Result<()> {
         100.0 * ok as f64 / n as f64,
         t0.elapsed().as_secs_f64()
     );
+    let mut first_fail: std::collections::BTreeMap<&str, usize> = Default::default();
+    for r in res.iter().filter(|r| !r.first_start) {
+        if r.converged {
+            println!(
+                "  rescued by a fallback: {} (the default start: {})",
+                r.line,
+                r.first_status.map_or("error", |s| s.as_str())
+            );
+        }
+        *first_fail
+            .entry(r.first_status.map_or("error", |s| s.as_str()))
+            .or_default() += 1;
+    }
+    if !first_fail.is_empty() {
+        let list: Vec<String> = first_fail.iter().map(|(k, v)| format!("{v} {k}")).collect();
+        println!("  the default start alone ended: {}", list.join(", "));
+    }
     let conv: Vec<&dynsoar::optim::robust::Outcome> = res.iter().filter(|r| r.converged).collect();
     let mean = |f: &dyn Fn(&dynsoar::optim::robust::Outcome) -> f64| {
         conv.iter().map(|r| f(r)).sum::<f64>() / conv.len().max(1) as f64

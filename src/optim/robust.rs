@@ -50,6 +50,8 @@ pub struct Outcome {
     pub solve_ms: f64,
     /// SQP iterations over every start it ran.
     pub iterations: usize,
+    /// How the default start itself ended (`None` after an error).
+    pub first_status: Option<SolveStatus>,
 }
 
 /// One case at day 180, 45 deg N, `H_R = 20 m`, with the control-smoothness penalty
@@ -76,6 +78,7 @@ pub fn case(
             avg_net_power_w: f64::NAN,
             solve_ms: 0.0,
             iterations: 0,
+            first_status: None,
         };
     };
     let mut ocp = OcpSettings::for_aircraft(&ac.aircraft());
@@ -115,6 +118,7 @@ pub fn case(
                 .map(|r| r.iterations)
                 .sum::<usize>()
                 .max(s.iterations),
+            first_status: s.starts.first().map(|r| r.status),
         },
         Err(e) => Outcome {
             converged: false,
@@ -123,6 +127,7 @@ pub fn case(
             avg_net_power_w: f64::NAN,
             solve_ms: 0.0,
             iterations: 0,
+            first_status: None,
         },
     }
 }
