@@ -82,8 +82,8 @@ pub struct SqpFile {
     pub multistart: Option<bool>,
     /// Threads (0 = all cores). Range 0-256.
     pub threads: Option<usize>,
-    /// Recompute the second derivatives every this many SQP iterations (lagged Hessian in
-    /// between). Range 1-100.
+    /// In warm-started runs, recompute the second derivatives every this many SQP iterations
+    /// (lagged Hessian in between). Range 1-100.
     pub hessian_every: Option<usize>,
 }
 

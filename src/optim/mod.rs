@@ -229,11 +229,13 @@ pub struct SqpSettings {
     /// Keep `t_f` out of the per-block Hessian clipping (default; see [`sqp`]). `false`
     /// clips every stage block with its `t_f` row, as in session 2 (kept for comparison).
     pub tf_apart: bool,
-    /// Recompute the stages' second derivatives every this many iterations (1 = every
-    /// iteration); in between the Hessian is lagged: the kept second derivatives with the
-    /// current multipliers, while values and first derivatives are always current. Default 2:
-    /// on the first 40 conditions of the robustness grid at M = 100, 34 % less solve time than
-    /// 1 with the same convergence (40/40) and mean objective (+0.5 W), see README.
+    /// In a warm-started run, recompute the stages' second derivatives every this many
+    /// iterations (1 = every iteration); in between the Hessian is lagged: the kept second
+    /// derivatives with the current multipliers, while values and first derivatives are
+    /// always current. Cold runs always recompute them: lagged from a cold start the SQP
+    /// takes other paths, on average as good and about 30 % faster on the robustness grid,
+    /// but the paper's no-DS case then ends at 46.1 W instead of 51.5 W in all four starts
+    /// (README). Default 2: warm re-solves 15-18 % faster (`dynsoar bench optimizer`).
     pub hessian_every: usize,
 }
 

@@ -8,8 +8,9 @@
 //! is solved by Clarabel (zero cone for the equalities, nonnegative cone for the rest, as
 //! `A d + s = b`). `H` is the Hessian of the Lagrangian `f + y^T c - lambda^T g`, assembled
 //! from exact stage-wise 10 x 10 blocks (second-order dual numbers through RK4 and eq. 7;
-//! the second derivatives recomputed every [`SqpSettings::hessian_every`] iterations and
-//! combined with the current multipliers in between) plus
+//! in a warm-started run the second derivatives are recomputed every
+//! [`SqpSettings::hessian_every`] iterations and combined with the current multipliers in
+//! between) plus
 //! the clearance rows' curvature, each block made positive semidefinite by clipping its
 //! negative eigenvalues to 0; `delta` is a proximal term adapted to the line search (large
 //! after short steps, small after full steps). `t_f` is kept out of the clipping: its cross
@@ -39,7 +40,8 @@
 //! and the Lagrangian stationarity `|grad f + J^T mult|_inf` and the complementarity
 //! `max |lambda_i g_i|`, both divided by `s_d = max(1, |mult|_inf / 100)`, `<= tol_kkt`.
 //! `DYNSOAR_SQP_TRACE=1` prints one line per iteration on stderr (a debugging aid);
-//! `DYNSOAR_HESSIAN_EVERY=K` overrides [`SqpSettings::hessian_every`] (for comparisons).
+//! `DYNSOAR_HESSIAN_EVERY=K` overrides [`SqpSettings::hessian_every`] and
+//! `DYNSOAR_LAG_COLD=1` lags cold runs too (for comparisons).
 //!
 //! The QPs are solved without iterative refinement of Clarabel's KKT solves (see
 //! `qp_settings`); after a QP that does not solve, the run refines from then on
@@ -740,6 +742,8 @@ pub fn solve(
     let mut qp_ms = 0.0;
     let mut eval_ms = 0.0;
     let te = Instant::now();
+    // The lagged Hessian only for warm starts (see `SqpSettings::hessian_every`).
+    let lag = warm_mult.is_some() || std::env::var_os("DYNSOAR_LAG_COLD").is_some();
     let mut curv: Vec<StageCurvature> = Vec::new();
     let mut curv_age = 0usize;
     let hessian_every = std::env::var("DYNSOAR_HESSIAN_EVERY")
@@ -1177,7 +1181,7 @@ pub fn solve(
         let te = Instant::now();
         // Second derivatives every `hessian_every` iterations, first derivatives every one.
         curv_age += 1;
-        let refresh = curv_age >= hessian_every;
+        let refresh = curv_age >= hessian_every || !lag;
         if refresh {
             curv_age = 0;
         }
