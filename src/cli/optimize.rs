@@ -731,8 +731,8 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
             "{:>5} {:>10.0} {:>6} {:>8.1} {:>7.1} {:>10} {:>10.0} {:>6} {:>9} {:>9.2}",
             m,
             cold.solve_ms,
-            total_iterations(&cold),
-            cold.solve_ms / total_iterations(&cold).max(1) as f64,
+            cold.total_iterations(),
+            cold.solve_ms / cold.total_iterations().max(1) as f64,
             100.0 * cold.qp_ms / cold.solve_ms.max(1e-9),
             cold.status.as_str(),
             warm.solve_ms,
@@ -742,15 +742,6 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
         );
     }
     Ok(())
-}
-
-/// SQP iterations over every start a solve ran (the fallbacks included).
-fn total_iterations(s: &dynsoar::optim::CycleSolution) -> usize {
-    s.starts
-        .iter()
-        .map(|r| r.iterations)
-        .sum::<usize>()
-        .max(s.iterations)
 }
 
 fn robustness(n: usize, nodes: usize, smooth_w: f64) -> anyhow::Result<()> {

@@ -366,6 +366,15 @@ pub struct CycleSolution {
 }
 
 impl CycleSolution {
+    /// SQP iterations over every start the solve ran (the fallbacks included).
+    pub fn total_iterations(&self) -> usize {
+        self.starts
+            .iter()
+            .map(|r| r.iterations)
+            .sum::<usize>()
+            .max(self.iterations)
+    }
+
     /// `E_sp = E_sun - E_T` per cycle, J.
     pub fn e_sp_j(&self) -> f64 {
         self.energy.sp_j()

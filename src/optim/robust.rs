@@ -112,12 +112,7 @@ pub fn case(
             line: format!("{d}: {} {:.2} W", s.status.as_str(), s.avg_net_power_w),
             avg_net_power_w: s.avg_net_power_w,
             solve_ms: s.solve_ms,
-            iterations: s
-                .starts
-                .iter()
-                .map(|r| r.iterations)
-                .sum::<usize>()
-                .max(s.iterations),
+            iterations: s.total_iterations(),
             first_status: s.starts.first().map(|r| r.status),
         },
         Err(e) => Outcome {
