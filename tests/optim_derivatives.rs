@@ -114,4 +114,33 @@ proptest! {
             }
         }
     }
+
+    #[test]
+    fn difference_curvature_matches_the_second_order_duals(w in arb_w()) {
+        // The SQP's second derivatives (forward differences of the exact Jacobian) against
+        // the exact second-order dual ones, for every end-state component and the objective.
+        let p = noon_problem();
+        let tr = Transcription::new(&p, 1.0);
+        let (ev_fd, fd) = tr.stage_curvature_fd(&w);
+        let (ev, ex) = tr.stage_curvature(&w);
+        for i in 0..6 {
+            prop_assert_eq!(ev_fd.x_end[i], ev.x_end[i]);
+            let size = ex.outputs[i].iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+            for r in 0..NW {
+                for c in 0..NW {
+                    let (a, b) = (fd.outputs[i][r][c], ex.outputs[i][r][c]);
+                    prop_assert!((a - b).abs() <= 1e-5 * (1.0 + size),
+                        "d2F{}/dw{}dw{}: differences {} duals {}", i, r, c, a, b);
+                }
+            }
+        }
+        let size = ex.objective.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+        for r in 0..NW {
+            for c in 0..NW {
+                let (a, b) = (fd.objective[r][c], ex.objective[r][c]);
+                prop_assert!((a - b).abs() <= 1e-5 * (1.0 + size),
+                    "d2f/dw{}dw{}: differences {} duals {}", r, c, a, b);
+            }
+        }
+    }
 }

@@ -21,9 +21,10 @@
 //!
 //! # Solver
 //! See [`sqp`]: exact first derivatives by forward-mode dual numbers through the generic
-//! dynamics, exact stage-wise Lagrangian Hessian blocks (second-order duals) made positive
-//! semidefinite by eigenvalue clipping, an l1 merit line search with an adaptive proximal
-//! term, KKT termination in scaled variables (tolerances in [`SqpSettings`]).
+//! dynamics, stage-wise Lagrangian Hessian blocks (forward differences of those exact
+//! Jacobians; the exact second-order-dual blocks are kept for the tests and for comparison)
+//! made positive semidefinite by eigenvalue clipping, a filter line search with an adaptive
+//! proximal term, KKT termination in scaled variables (tolerances in [`SqpSettings`]).
 //!
 //! The problem is multimodal; [`solve_cycle`] without a warm start runs several starts (both
 //! turn senses, flat and tilted circles sized from the aircraft and the wind) in parallel and

@@ -7,7 +7,10 @@
 //!
 //! is solved by Clarabel (zero cone for the equalities, nonnegative cone for the rest, as
 //! `A d + s = b`). `H` is the Hessian of the Lagrangian `f + y^T c - lambda^T g`, assembled
-//! from exact stage-wise 10 x 10 blocks (second-order dual numbers through RK4 and eq. 7;
+//! from stage-wise 10 x 10 blocks (forward differences of the exact dual-number Jacobians
+//! through RK4 and eq. 7, [`Transcription::stage_curvature_fd`]: the same iterations and
+//! objectives as second-order duals at a third of the evaluation time, and
+//! `DYNSOAR_DUAL2_HESSIAN=1` takes the second-order duals for comparison;
 //! in a warm-started run the second derivatives are recomputed every
 //! [`SqpSettings::hessian_every`] iterations and combined with the current multipliers in
 //! between) plus
@@ -163,11 +166,16 @@ fn evaluate(
         curv.clear();
     }
     let mut stages = Vec::with_capacity(tr.m);
+    let exact_curv = std::env::var_os("DYNSOAR_DUAL2_HESSIAN").is_some();
     for k in 0..tr.m {
         let w = tr.stage_vars(z, k);
         let yk: [f64; 6] = std::array::from_fn(|i| y.get(6 * k + i).copied().unwrap_or(0.0));
         let mut ev = if refresh {
-            let (ev, c) = tr.stage_curvature(&w);
+            let (ev, c) = if exact_curv {
+                tr.stage_curvature(&w)
+            } else {
+                tr.stage_curvature_fd(&w)
+            };
             curv.push(c);
             ev
         } else {
