@@ -198,6 +198,32 @@ fn dynamic_soaring_beats_no_wind_in_the_same_sun() {
     assert!(s0.energy.wind_j.abs() < 1e-6);
 }
 
+/// The QP counters the bench reports: every SQP iteration solves at least one QP (and the
+/// converged one a last QP for its KKT test), every QP at least one interior-point iteration,
+/// and the time in Clarabel is part of the solve's.
+#[test]
+fn qp_counters_are_consistent() {
+    let (_, s) = dusk();
+    assert!(s.converged, "status {:?}", s.status);
+    assert!(
+        s.qps > s.iterations,
+        "{} QPs for {} iterations",
+        s.qps,
+        s.iterations
+    );
+    assert!(
+        s.qp_iterations >= s.qps,
+        "{} IPM iterations",
+        s.qp_iterations
+    );
+    assert!(
+        s.qp_ms > 0.0 && s.qp_ms <= s.solve_ms,
+        "{} of {} ms",
+        s.qp_ms,
+        s.solve_ms
+    );
+}
+
 #[test]
 fn kkt_conditions_hold_independently_of_the_solver_report() {
     let (p, s) = dusk();
@@ -326,6 +352,9 @@ fn cli_json_has_the_keys_and_consistent_energies() {
         "e_drag_j",
         "p_thrust_max_w",
         "solve_ms",
+        "qp_ms",
+        "qps",
+        "qp_iterations",
         "iterations",
         "sun_dir",
         "frame",

@@ -350,7 +350,7 @@ fn to_json(
     no_ds: bool,
 ) -> serde_json::Value {
     let e = &s.energy;
-    serde_json::json!({
+    let mut v = serde_json::json!({
         "converged": s.converged,
         "status": s.status.as_str(),
         "tf_s": s.tf_s,
@@ -396,7 +396,11 @@ fn to_json(
             "cl": s.controls.iter().map(|u| u.cl).collect::<Vec<_>>(),
             "thrust_n": s.controls.iter().map(|u| u.thrust_n).collect::<Vec<_>>(),
         }
-    })
+    });
+    // Outside the macro, whose recursion limit the object above reaches.
+    v["qps"] = s.qps.into();
+    v["qp_iterations"] = s.qp_iterations.into();
+    v
 }
 
 fn write_csv(path: &std::path::Path, s: &CycleSolution) -> anyhow::Result<()> {
@@ -680,7 +684,7 @@ fn plot(path: &std::path::Path, p: &CycleProblem, s: &CycleSolution) -> anyhow::
 /// Benchmark arguments.
 #[derive(clap::Args, Debug)]
 #[command(
-    after_help = "Prints, per node count: cold single-start solve time (one thread), warm re-solve\ntime after a 0.5 m/s change of V_R, SQP iterations (all starts, fallbacks included) and\nthe QP share of the time.\nWith --robustness N: N conditions of the robustness grid at --robustness-nodes."
+    after_help = "Prints, per node count: cold single-start solve time (one thread), warm re-solve\ntime after a 0.5 m/s change of V_R, SQP iterations (all starts, fallbacks included),\nthe QP share of the time, and the cold solve's QPs (correction QPs included), Clarabel's\ntime per QP and its interior-point iterations per QP (of the returned start).\nWith --robustness N: N conditions of the robustness grid at --robustness-nodes."
 )]
 pub struct BenchArgs {
     /// Node counts.
@@ -709,8 +713,20 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
     }
     println!("dynsoar bench optimizer: paper dusk case, paper glider (eta_sc*eta_asc = 0.16), h_min = 1 m, single start, 1 thread, smoothness penalty {} W", a.smooth_w);
     println!(
-        "{:>5} {:>10} {:>6} {:>8} {:>7} {:>10} {:>10} {:>6} {:>9} {:>9}",
-        "M", "cold ms", "iter", "ms/iter", "QP %", "status", "warm ms", "iter", "status", "P_avg W"
+        "{:>5} {:>10} {:>6} {:>8} {:>7} {:>6} {:>7} {:>7} {:>10} {:>10} {:>6} {:>9} {:>9}",
+        "M",
+        "cold ms",
+        "iter",
+        "ms/iter",
+        "QP %",
+        "QPs",
+        "ms/QP",
+        "IPM/QP",
+        "status",
+        "warm ms",
+        "iter",
+        "status",
+        "P_avg W"
     );
     for &m in &a.nodes {
         let mut ocp = dynsoar::optim::OcpSettings::for_aircraft(&ac.aircraft());
@@ -728,12 +744,15 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
         );
         let warm = solve_cycle(&p2, &sqp, Some(&cold))?;
         println!(
-            "{:>5} {:>10.0} {:>6} {:>8.1} {:>7.1} {:>10} {:>10.0} {:>6} {:>9} {:>9.2}",
+            "{:>5} {:>10.0} {:>6} {:>8.1} {:>7.1} {:>6} {:>7.2} {:>7.1} {:>10} {:>10.0} {:>6} {:>9} {:>9.2}",
             m,
             cold.solve_ms,
             cold.total_iterations(),
             cold.solve_ms / cold.total_iterations().max(1) as f64,
             100.0 * cold.qp_ms / cold.solve_ms.max(1e-9),
+            cold.qps,
+            cold.qp_ms / cold.qps.max(1) as f64,
+            cold.qp_iterations as f64 / cold.qps.max(1) as f64,
             cold.status.as_str(),
             warm.solve_ms,
             warm.iterations,

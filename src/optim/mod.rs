@@ -352,6 +352,10 @@ pub struct CycleSolution {
     pub solve_ms: f64,
     /// Time inside Clarabel (of the returned start), ms.
     pub qp_ms: f64,
+    /// QPs Clarabel solved (of the returned start).
+    pub qps: usize,
+    /// Clarabel's interior-point iterations over those QPs.
+    pub qp_iterations: usize,
     /// Final scaled KKT stationarity residual (inf-norm), as the solver measured it.
     pub kkt_residual: f64,
     /// Final scaled constraint violation (inf-norm).
@@ -652,6 +656,8 @@ fn finish(tr: &transcription::Transcription, r: &sqp::SqpResult, label: &str) ->
         iterations: r.iterations,
         solve_ms: r.total_ms,
         qp_ms: r.qp_ms,
+        qps: r.qps,
+        qp_iterations: r.qp_iterations,
         kkt_residual: r.kkt,
         feas_residual: r.feas,
         turn_sign: tr.turn_sign,

@@ -74,6 +74,10 @@ pub struct SqpResult {
     pub iterations: usize,
     /// Time in Clarabel, ms.
     pub qp_ms: f64,
+    /// QPs solved (the line search's correction QPs included).
+    pub qps: usize,
+    /// Interior-point iterations over those QPs.
+    pub qp_iterations: usize,
     /// Time in function and derivative evaluation, ms.
     pub eval_ms: f64,
     /// Wall time of the whole run, ms.
@@ -602,7 +606,8 @@ fn clamp_to_bounds(tr: &Transcription, z: &mut [f64]) {
     }
 }
 
-type QpOut = Result<(SolverStatus, Vec<f64>, Vec<f64>), OptimError>;
+/// A QP's status, primal `x`, duals `z` and interior-point iterations.
+type QpOut = Result<(SolverStatus, Vec<f64>, Vec<f64>, u32), OptimError>;
 
 /// Clarabel's settings for the SQP's QPs. `refine`: iterative refinement of the KKT solves
 /// (to 1e-10). Without it each interior-point iteration is one factorisation and two
@@ -645,6 +650,7 @@ fn solve_qp(
         solver.solution.status,
         solver.solution.x.clone(),
         solver.solution.z.clone(),
+        solver.info.iterations,
     ))
 }
 
@@ -702,8 +708,8 @@ fn solve_elastic(
     let mut b2 = b.to_vec();
     b2.extend(std::iter::repeat(0.0).take(ns));
     let cones = vec![ZeroConeT(ne), NonnegativeConeT(m - ne + ns)];
-    let (st, x, z) = solve_qp(&p2, &q2, &a2, &b2, &cones, deadline)?;
-    Ok((st, x[..n].to_vec(), z[..m].to_vec()))
+    let (st, x, z, its) = solve_qp(&p2, &q2, &a2, &b2, &cones, deadline)?;
+    Ok((st, x[..n].to_vec(), z[..m].to_vec(), its))
 }
 
 /// Run the SQP from `z0` (physical units).
@@ -748,6 +754,8 @@ pub fn solve(
 
     let trace = std::env::var_os("DYNSOAR_SQP_TRACE").is_some();
     let mut qp_ms = 0.0;
+    let mut qps = 0usize;
+    let mut qp_iterations = 0usize;
     let mut eval_ms = 0.0;
     let te = Instant::now();
     // The lagged Hessian only for warm starts (see `SqpSettings::hessian_every`).
@@ -835,6 +843,7 @@ pub fn solve(
                             sv.solution.status,
                             sv.solution.x.clone(),
                             sv.solution.z.clone(),
+                            sv.info.iterations,
                         ))
                     }
                     Err(e) => Err(OptimError::Backend(format!("{e:?}"))),
@@ -854,6 +863,7 @@ pub fn solve(
                     sv.solution.status,
                     sv.solution.x.clone(),
                     sv.solution.z.clone(),
+                    sv.info.iterations,
                 );
                 if sv.is_data_update_allowed() && !fresh_qp {
                     cached = Some(sv);
@@ -861,7 +871,9 @@ pub fn solve(
                 Ok(out)
             };
             qp_ms += tq.elapsed().as_secs_f64() * 1e3;
-            let (st, x, zz) = r?;
+            let (st, x, zz, its) = r?;
+            qps += 1;
+            qp_iterations += its as usize;
             last_status = st;
             match last_status {
                 SolverStatus::Solved | SolverStatus::AlmostSolved => {
@@ -1084,6 +1096,8 @@ pub fn solve(
                             sv.solve();
                             qp_ms += tq.elapsed().as_secs_f64() * 1e3;
                             soc_qps += 1;
+                            qps += 1;
+                            qp_iterations += sv.info.iterations as usize;
                             if !matches!(
                                 sv.solution.status,
                                 SolverStatus::Solved | SolverStatus::AlmostSolved
@@ -1203,6 +1217,8 @@ pub fn solve(
         status,
         iterations,
         qp_ms,
+        qps,
+        qp_iterations,
         eval_ms,
         total_ms: t_run.elapsed().as_secs_f64() * 1e3,
         kkt,

@@ -500,7 +500,7 @@ impl Companion {
                         return;
                     }
                 }
-                self.summary.rejected_values += 1;
+                self.reject(format_args!("ATTITUDE {} {} {}", a.roll, a.pitch, a.yaw));
             }
             apm::MavMessage::GLOBAL_POSITION_INT(g) => {
                 self.clock.update(g.time_boot_ms, now);
@@ -514,12 +514,14 @@ impl Companion {
                     self.v.climb_mps = -(g.vz as f64) * 0.01;
                     self.check_height(now);
                 } else {
-                    self.summary.rejected_values += 1;
+                    self.reject(format_args!(
+                        "GLOBAL_POSITION_INT lat {lat} lon {lon} h {h} m"
+                    ));
                 }
             }
             apm::MavMessage::VFR_HUD(h) => match finite(h.airspeed as f64) {
                 Some(a) if (0.0..150.0).contains(&a) => self.v.airspeed_mps = Some(a),
-                _ => self.summary.rejected_values += 1,
+                _ => self.reject(format_args!("VFR_HUD airspeed {}", h.airspeed)),
             },
             apm::MavMessage::SYSTEM_TIME(t) => {
                 self.clock.update(t.time_boot_ms, now);
@@ -534,7 +536,10 @@ impl Companion {
                 if self.wind.add(h, w.speed as f64, from) {
                     self.on_wind_sample(now);
                 } else {
-                    self.summary.rejected_values += 1;
+                    self.reject(format_args!(
+                        "WIND speed {} direction {} at height {h} m",
+                        w.speed, w.direction
+                    ));
                 }
             }
             apm::MavMessage::WIND_COV(w) => {
@@ -542,12 +547,21 @@ impl Companion {
                 if self.wind.add_ned(h, w.wind_x as f64, w.wind_y as f64) {
                     self.on_wind_sample(now);
                 } else {
-                    self.summary.rejected_values += 1;
+                    self.reject(format_args!(
+                        "WIND_COV {} {} at height {h} m",
+                        w.wind_x, w.wind_y
+                    ));
                 }
             }
             apm::MavMessage::BATTERY_STATUS(b) => self.on_battery(b, now),
             _ => {}
         }
+    }
+
+    /// Count a refused input value and say which (debug log: `RUST_LOG=dynsoar=debug`).
+    fn reject(&mut self, what: std::fmt::Arguments) {
+        self.summary.rejected_values += 1;
+        tracing::debug!("rejected {what}");
     }
 
     fn for_us(&self, ts: u8, tc: u8) -> bool {
@@ -628,7 +642,10 @@ impl Companion {
             f64::NAN
         };
         if !(volts.is_finite() && amps.is_finite() && (0.0..1000.0).contains(&volts)) {
-            self.summary.rejected_values += 1;
+            self.reject(format_args!(
+                "BATTERY_STATUS id {} {volts} V {amps} A",
+                b.id
+            ));
             return;
         }
         match b.id {

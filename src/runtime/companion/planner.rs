@@ -139,6 +139,8 @@ impl Warm {
             iterations: 0,
             solve_ms: 0.0,
             qp_ms: 0.0,
+            qps: 0,
+            qp_iterations: 0,
             kkt_residual: 0.0,
             feas_residual: 0.0,
             turn_sign: r.turn_sign,
