@@ -5,7 +5,7 @@
 //! 2-core machine, most of the test budget, so this test runs the first 100 conditions of the
 //! same grid at the same M = 40 in parallel (about 50 s wall) and asserts the 99 %:
 //! at most one failure (100/100 in session 4; session 3 ran 48 and allowed two failures). The
-//! full-grid rates (200/200 at M = 40, 199/200 at M = 100) are measured by
+//! full-grid rates (200/200 at M = 40 and at M = 100 in session 6) are measured by
 //! `dynsoar bench optimizer --robustness 200` and reported in the README.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
@@ -32,4 +32,16 @@ fn robustness_subset_converges_from_the_default_guess() {
     );
     // The floor: 99 % converged.
     assert!(ok + 1 >= n, "only {ok}/{n} converged");
+}
+
+/// The weak-wind night cycles that ended at the iteration limit before session 6 (the QP's
+/// multipliers met the KKT test while the filter traded violation for objective along a flat
+/// objective; the first was session 5's one grid failure at M = 100) converge from the
+/// default start alone, without a fallback.
+#[test]
+fn weak_wind_night_cycles_converge_from_the_default_start() {
+    for (p, h_min) in [(0.5, 5.0), (0.25, 1.0)] {
+        let r = robust::case(0.0, 2.0, p, h_min, false, 100, 0.0);
+        assert!(r.first_start, "{} ({:?})", r.line, r.first_status);
+    }
 }

@@ -30,7 +30,18 @@
 //! violation (`<= 1e-4 max(1, theta_0)`, Waechter-Biegler's switching condition); no trial
 //! point may exceed `1e4 max(1, theta_0)` (IPOPT's value; 10 was tried and lost two grid
 //! cases). When the linearised constraints are inconsistent the elastic QP (Sl1QP: slacks on
-//! every row, penalised) gives the step.
+//! every row, penalised) gives the step. Feasibility first: when the QP's multipliers already
+//! meet the KKT tolerance at an infeasible iterate, a trial point must lower the violation
+//! (flat night cycles otherwise traded violation for objective until the iteration limit;
+//! `DYNSOAR_NO_FEAS_FIRST=1` for comparison).
+//!
+//! Self-scaling (Oren-Luenberger): after each accepted step `s` (scaled) the secant
+//! `y = grad L(z + s) - grad L(z)`, both with that iteration's QP multipliers, gives the
+//! curvature the clipped Hessian `B` should have had along `s`; when `s^T y < s^T B s` the next
+//! QP's Hessian (all but the proximal term) is scaled by `s^T y / s^T B s`, at least 0.1.
+//! Clipping the stage blocks' negative eigenvalues over-states the curvature of the coupled
+//! problem, and this puts the step back near Newton's along the direction the iterates move
+//! (`DYNSOAR_NO_SELF_SCALE=1` for comparison).
 //!
 //! Tail acceleration: the clipped Hessian over-states curvature, so near a solution the full
 //! steps shrink linearly along a persistent direction. When the last step was full and the new
@@ -41,7 +52,9 @@
 //!
 //! Termination (all in scaled variables and rows): constraint violation `<= tol_feas`,
 //! and the Lagrangian stationarity `|grad f + J^T mult|_inf` and the complementarity
-//! `max |lambda_i g_i|`, both divided by `s_d = max(1, |mult|_inf / 100)`, `<= tol_kkt`.
+//! `max |lambda_i g_i|`, both divided by `s_d = min(10, max(1, |mult|_inf / 100))`,
+//! `<= tol_kkt` (IPOPT scales by the mean multiplier, uncapped; the cap keeps exploding
+//! multipliers at a degenerate point from passing the test).
 //! `DYNSOAR_SQP_TRACE=1` prints one line per iteration on stderr (a debugging aid);
 //! `DYNSOAR_HESSIAN_EVERY=K` overrides [`SqpSettings::hessian_every`] and
 //! `DYNSOAR_LAG_COLD=1` lags cold runs too (for comparisons).
@@ -712,6 +725,12 @@ fn solve_elastic(
     Ok((st, x[..n].to_vec(), z[..m].to_vec(), its))
 }
 
+/// Largest dual scaling of the KKT test (see the module doc).
+const S_D_MAX: f64 = 10.0;
+
+/// Smallest self-scaling factor of the QP Hessian (see the module doc).
+const SELF_SCALE_MIN: f64 = 0.1;
+
 /// Run the SQP from `z0` (physical units).
 pub fn solve(
     tr: &Transcription,
@@ -778,6 +797,9 @@ pub fn solve(
     let mut prev_full = false;
     let soc_on = std::env::var_os("DYNSOAR_NO_SOC").is_none();
     let mut soc_qps = 0usize;
+    let feas_first_on = std::env::var_os("DYNSOAR_NO_FEAS_FIRST").is_none();
+    let self_scale = std::env::var_os("DYNSOAR_NO_SELF_SCALE").is_none();
+    let mut secant: Option<(Vec<f64>, Vec<f64>, Vec<f64>, f64)> = None;
     let rate_entries = if tr.rate_coefs().iter().any(|v| *v > 0.0) {
         9 * tr.m
     } else {
@@ -809,8 +831,26 @@ pub fn solve(
         let mut last_status = SolverStatus::Unsolved;
         let mut elastic = false;
         let mut last_p: Vec<f64> = Vec::new();
+        // Self-scaling (Oren-Luenberger) of the convexified Hessian from the last step's
+        // secant: B s against the change of the Lagrangian's gradient along s.
+        let mut hscale = 1.0f64;
+        if let Some((s_prev, zq_prev, g_prev, sbs)) = secant.as_ref() {
+            let mut g_new = q.clone();
+            for c in 0..n {
+                for p in a_mat.colptr[c]..a_mat.colptr[c + 1] {
+                    g_new[c] += a_mat.nzval[p] * zq_prev[a_mat.rowval[p]];
+                }
+            }
+            let sy: f64 = (0..n).map(|j| s_prev[j] * (g_new[j] - g_prev[j])).sum();
+            if sy > 0.0 && *sbs > 0.0 {
+                hscale = (sy / sbs).clamp(SELF_SCALE_MIN, 1.0);
+            }
+            if trace {
+                eprintln!("   secant: s'y {sy:.3e} s'Bs {sbs:.3e} scale {hscale:.3}");
+            }
+        }
         for _attempt in 0..4 {
-            let p_vals = p_values(
+            let mut p_vals = p_values(
                 tr,
                 &z,
                 &pt,
@@ -820,6 +860,16 @@ pub fn solve(
                     tf_apart: set.tf_apart,
                 },
             );
+            if hscale < 1.0 {
+                let nd = p_vals.len() - n - rate_entries;
+                for (i, v) in p_vals.iter_mut().enumerate() {
+                    if i < nd {
+                        *v *= hscale;
+                    } else if i < nd + n {
+                        *v = delta + (*v - delta) * hscale;
+                    }
+                }
+            }
             let p_mat = p_pat.matrix(&p_vals);
             last_p = p_vals;
             let tq = Instant::now();
@@ -994,7 +1044,10 @@ pub fn solve(
         feas = tr.violation(&z, &pt.c, &pt.g);
         // IPOPT-style scaling of the dual residuals by the multipliers' size.
         let mult_inf = zq.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        let s_d = (mult_inf / 100.0).max(1.0);
+        // Capped at 10: multipliers past 1e3 mean a degenerate point, not a looser test
+        // (uncapped, multipliers of 3e6 at a stalled no-wind night iterate "converged" with
+        // the stationarity at 9e-2).
+        let s_d = (mult_inf / 100.0).clamp(1.0, S_D_MAX);
         kkt = (stat_inf / s_d).max(comp / s_d);
         let step_inf = d.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         if feas <= set.tol_feas && kkt <= set.tol_kkt {
@@ -1030,6 +1083,7 @@ pub fn solve(
         let mut accepted = None;
         let te = Instant::now();
         let gd = q.iter().zip(&d).map(|(a, b)| a * b).sum::<f64>();
+        let feas_first = feas_first_on && kkt <= set.tol_kkt && feas > set.tol_feas;
         while alpha >= 1e-5 {
             let zt: Vec<f64> = (0..n).map(|j| z[j] + alpha * d[j] * tr.scale[j]).collect();
             let (ft, ct, gt) = tr.eval(&zt);
@@ -1038,7 +1092,10 @@ pub fn solve(
                 let phit = ft + nu * tht;
                 phit.is_finite() && phit <= phi_ref + 1e-4 * alpha * dphi.min(0.0)
             } else {
-                filter_accepts(&mut filter, (ft, tht), (pt.f, viol), alpha * gd, theta0)
+                // Stationary but infeasible: only a step that lowers the violation will do
+                // (otherwise flat cycles trade violation for objective without end).
+                (!feas_first || tht <= (1.0 - 1e-5) * viol)
+                    && filter_accepts(&mut filter, (ft, tht), (pt.f, viol), alpha * gd, theta0)
             };
             if ok {
                 // Extrapolation: the convexified model over-estimates curvature, so a full
@@ -1144,6 +1201,20 @@ pub fn solve(
             );
         }
         prev_d.clone_from(&d);
+        secant = None;
+        if self_scale && accepted.is_some() && !last_p.is_empty() {
+            let s_step: Vec<f64> = d.iter().map(|v| alpha * v).collect();
+            let pm = p_pat.matrix(&last_p);
+            let mut sbs = 0.0;
+            for c in 0..n {
+                for p in pm.colptr[c]..pm.colptr[c + 1] {
+                    let r = pm.rowval[p];
+                    let w = if r == c { 1.0 } else { 2.0 };
+                    sbs += w * pm.nzval[p] * s_step[r] * s_step[c];
+                }
+            }
+            secant = Some((s_step, zq.clone(), stat.clone(), sbs));
+        }
         prev_full = accepted.is_some() && alpha >= 1.0;
         let Some(zt) = accepted else {
             if step_inf < 1e-10 && feas <= set.tol_feas * 10.0 {
