@@ -41,7 +41,8 @@
 //! QP's Hessian (all but the proximal term) is scaled by `s^T y / s^T B s`, at least 0.1.
 //! Clipping the stage blocks' negative eigenvalues over-states the curvature of the coupled
 //! problem, and this puts the step back near Newton's along the direction the iterates move
-//! (`DYNSOAR_NO_SELF_SCALE=1` for comparison).
+//! (`DYNSOAR_NO_SELF_SCALE=1` for comparison). It is suspended after an iteration in which
+//! feasibility first held: a longer step there only adds violation to cut back.
 //!
 //! Tail acceleration: the clipped Hessian over-states curvature, so near a solution the full
 //! steps shrink linearly along a persistent direction. When the last step was full and the new
@@ -799,6 +800,7 @@ pub fn solve(
     let mut soc_qps = 0usize;
     let feas_first_on = std::env::var_os("DYNSOAR_NO_FEAS_FIRST").is_none();
     let self_scale = std::env::var_os("DYNSOAR_NO_SELF_SCALE").is_none();
+    let mut was_feas_first = false;
     let mut secant: Option<(Vec<f64>, Vec<f64>, Vec<f64>, f64)> = None;
     let rate_entries = if tr.rate_coefs().iter().any(|v| *v > 0.0) {
         9 * tr.m
@@ -842,7 +844,8 @@ pub fn solve(
                 }
             }
             let sy: f64 = (0..n).map(|j| s_prev[j] * (g_new[j] - g_prev[j])).sum();
-            if sy > 0.0 && *sbs > 0.0 {
+            // Not while feasibility first holds: there the step should not grow.
+            if sy > 0.0 && *sbs > 0.0 && !was_feas_first {
                 hscale = (sy / sbs).clamp(SELF_SCALE_MIN, 1.0);
             }
             if trace {
@@ -1084,6 +1087,7 @@ pub fn solve(
         let te = Instant::now();
         let gd = q.iter().zip(&d).map(|(a, b)| a * b).sum::<f64>();
         let feas_first = feas_first_on && kkt <= set.tol_kkt && feas > set.tol_feas;
+        was_feas_first = feas_first;
         while alpha >= 1e-5 {
             let zt: Vec<f64> = (0..n).map(|j| z[j] + alpha * d[j] * tr.scale[j]).collect();
             let (ft, ct, gt) = tr.eval(&zt);
