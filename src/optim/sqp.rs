@@ -562,6 +562,24 @@ fn grad_q(tr: &Transcription, z: &[f64], pt: &Point) -> Vec<f64> {
     q
 }
 
+/// Gradient of the QP's Lagrangian in scaled variables, `q + A^T z` (the stationarity
+/// residual with multipliers `z`).
+fn lagrangian_grad(q: &[f64], a: &CscMatrix<f64>, z: &[f64]) -> Vec<f64> {
+    let mut g = q.to_vec();
+    for (c, gc) in g.iter_mut().enumerate().take(a.n) {
+        for p in a.colptr[c]..a.colptr[c + 1] {
+            *gc += a.nzval[p] * z[a.rowval[p]];
+        }
+    }
+    g
+}
+
+/// Where the diagonal (proximal) entries start in [`p_values`]'s output of length `len`: after
+/// the stage blocks, before the `rate_entries` of the smoothness penalty.
+fn p_diag_start(len: usize, n: usize, rate_entries: usize) -> usize {
+    len - n - rate_entries
+}
+
 /// Cosine of the angle between two steps (0 when either is zero).
 fn cosine(a: &[f64], b: &[f64]) -> f64 {
     let dot: f64 = a.iter().zip(b).map(|(x, y)| x * y).sum();
@@ -838,12 +856,7 @@ pub fn solve(
         // secant: B s against the change of the Lagrangian's gradient along s.
         let mut hscale = 1.0f64;
         if let Some((s_prev, zq_prev, g_prev, sbs)) = secant.as_ref() {
-            let mut g_new = q.clone();
-            for c in 0..n {
-                for p in a_mat.colptr[c]..a_mat.colptr[c + 1] {
-                    g_new[c] += a_mat.nzval[p] * zq_prev[a_mat.rowval[p]];
-                }
-            }
+            let g_new = lagrangian_grad(&q, &a_mat, zq_prev);
             let sy: f64 = (0..n).map(|j| s_prev[j] * (g_new[j] - g_prev[j])).sum();
             // Not while feasibility first holds: there the step should not grow.
             if sy > 0.0 && *sbs > 0.0 && !was_feas_first {
@@ -865,7 +878,7 @@ pub fn solve(
                 },
             );
             if hscale < 1.0 {
-                let nd = p_vals.len() - n - rate_entries;
+                let nd = p_diag_start(p_vals.len(), n, rate_entries);
                 for (i, v) in p_vals.iter_mut().enumerate() {
                     if i < nd {
                         *v *= hscale;
@@ -987,12 +1000,7 @@ pub fn solve(
             r += 1;
         }
         // KKT residuals at z with the QP multipliers: stationarity q + A^T zq.
-        let mut stat = q.clone();
-        for c in 0..n {
-            for p in a_mat.colptr[c]..a_mat.colptr[c + 1] {
-                stat[c] += a_mat.nzval[p] * zq[a_mat.rowval[p]];
-            }
-        }
+        let stat = lagrangian_grad(&q, &a_mat, &zq);
         let stat_inf = stat.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         if trace {
             let (jm, _) = stat.iter().enumerate().fold((0, 0.0f64), |a, (j, v)| {
@@ -1135,7 +1143,7 @@ pub fn solve(
                 if soc_on && alpha == 1.0 && prev_full && persistent && !use_merit && gd < 0.0 {
                     if let Some(sv) = cached.as_mut() {
                         let mut p_soc = last_p.clone();
-                        let nd = p_soc.len() - n - rate_entries;
+                        let nd = p_diag_start(p_soc.len(), n, rate_entries);
                         for v in p_soc.iter_mut().skip(nd).take(n) {
                             *v += 1.0;
                         }
