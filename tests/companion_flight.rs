@@ -17,48 +17,11 @@ use std::time::Duration;
 /// Electrical -> mechanical-equivalent factor of the paper glider (eta_m eta_T).
 const ETA_M_T: f64 = 0.72 * 0.95;
 
-fn count_cycles(tap: &dynsoar::runtime::companion::tap::Tap) -> f64 {
-    tap.events()
-        .iter()
-        .filter_map(|e| match &e.msg {
-            Some(M::NAMED_VALUE_FLOAT(n))
-                if e.from_companion && n.name.to_str().unwrap_or("") == "DS_CYCLE" =>
-            {
-                Some(n.value as f64)
-            }
-            _ => None,
-        })
-        .fold(0.0, f64::max)
-}
-
 #[test]
 fn dusk_flight_engages_holds_energy_tracks_wind_change_and_stops_on_loiter() {
     let _g = serial();
-    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
-    let cache = dir.join(format!("warm-{}.json", std::process::id()));
-    std::fs::copy(
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("params/companion/warm_paper_dusk.json"),
-        &cache,
-    )
-    .unwrap();
-    let speedup = 10.0;
-    let mut s = Session::start(SessionOpts {
-        scenario: "paper_dusk",
-        speedup,
-        wall_s: 170.0,
-        companion_args: vec![
-            "--engage".into(),
-            "--plan-cache".into(),
-            cache.display().to_string(),
-        ],
-        tag: "flight",
-    });
-    s.tap.set_record(true);
-    assert!(wait_for(&s.tap, 10.0, |ev| ev
-        .iter()
-        .any(|e| !e.from_companion)));
-    s.tap.set_mode(1, PLANE_MODE_GUIDED);
+    let speedup = 5.0;
+    let mut s = Session::dusk_engaged("flight", speedup, 170.0);
     // Engaged: setpoints flow.
     let engaged = wait_for(&s.tap, 60.0, |ev| {
         ev.iter()
@@ -66,11 +29,14 @@ fn dusk_flight_engages_holds_energy_tracks_wind_change_and_stops_on_loiter() {
     });
     assert!(engaged, "the companion never engaged");
     // >= 21 completed cycles (20 full ones measured between cycle markers).
-    assert!(
-        wait_for(&s.tap, 90.0, |_| count_cycles(&s.tap) >= 21.0),
-        "only {} cycles",
-        count_cycles(&s.tap)
-    );
+    if !wait_for(&s.tap, 90.0, |ev| cycles_flown(ev) >= 21.0) {
+        let ev = s.tap.events();
+        panic!(
+            "only {} cycles in 90 s: {:?}",
+            cycles_flown(&ev),
+            tap_texts(&ev)
+        );
+    }
     // The SITL's wind changes in flight: V_R 8 -> 9 m/s, p 0.25 -> 0.30.
     s.tap.param_set(1, 1, "SIM_WIND_SPD", 9.0);
     s.tap.param_set(1, 1, "SIM_WIND_EXP", 0.30);

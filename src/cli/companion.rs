@@ -268,8 +268,7 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
     let mut guided = false;
     while t0.elapsed().as_secs_f64() < args.duration - 0.5 {
         std::thread::sleep(Duration::from_millis(200));
-        let ev = tap.events();
-        tap.clear();
+        let ev = tap.take();
         if !guided && ev.iter().any(|e| !e.from_companion) {
             tap.set_mode(1, companion::PLANE_MODE_GUIDED);
             guided = true;

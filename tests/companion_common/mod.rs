@@ -189,6 +189,36 @@ impl Session {
         }
     }
 
+    /// The paper's dusk scenario with the companion told to engage, from a copy of the shipped
+    /// warm cache; once the vehicle speaks, the tap (as a ground station) selects GUIDED.
+    pub fn dusk_engaged(tag: &str, speedup: f64, wall_s: f64) -> Session {
+        let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
+        let cache = dir.join(format!("warm-{tag}-{}.json", std::process::id()));
+        std::fs::copy(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("params/companion/warm_paper_dusk.json"),
+            &cache,
+        )
+        .unwrap();
+        let s = Session::start(SessionOpts {
+            scenario: "paper_dusk",
+            speedup,
+            wall_s,
+            companion_args: vec![
+                "--engage".into(),
+                "--plan-cache".into(),
+                cache.display().to_string(),
+            ],
+            tag,
+        });
+        s.tap.set_record(true);
+        assert!(wait_for(&s.tap, 10.0, |ev| ev
+            .iter()
+            .any(|e| !e.from_companion)));
+        s.tap
+            .set_mode(1, dynsoar::runtime::companion::PLANE_MODE_GUIDED);
+        s
+    }
+
     /// The companion's tlog (after it exited).
     pub fn companion_tlog(&self) -> PathBuf {
         std::fs::read_dir(&self.dir)
@@ -237,18 +267,58 @@ pub fn statustexts(msgs: &[(u64, u8, u8, M)]) -> Vec<(u64, String)> {
         .collect()
 }
 
-/// Wait until `f` holds on the tap's events (checked every 100 ms) or `secs` pass.
+/// Wait until `f` holds on the tap's events (checked every 100 ms) or `secs` pass. Only the
+/// events new since the last check are copied from the tap, so a long recording costs the
+/// relay nothing.
 pub fn wait_for(
     tap: &Tap,
     secs: f64,
     mut f: impl FnMut(&[dynsoar::runtime::companion::tap::TapEvent]) -> bool,
 ) -> bool {
     let t0 = Instant::now();
+    let mut seen = Vec::new();
     while t0.elapsed().as_secs_f64() < secs {
-        if f(&tap.events()) {
+        if tap.len() < seen.len() {
+            seen.clear(); // the tap was cleared
+        }
+        seen.extend(tap.events_from(seen.len()));
+        if f(&seen) {
             return true;
         }
         std::thread::sleep(Duration::from_millis(100));
     }
     false
+}
+
+/// Cycles the companion says it completed: its largest `DS_CYCLE` among the tap's events.
+pub fn cycles_flown(ev: &[dynsoar::runtime::companion::tap::TapEvent]) -> f64 {
+    ev.iter()
+        .filter_map(|e| match &e.msg {
+            Some(M::NAMED_VALUE_FLOAT(n))
+                if e.from_companion && n.name.to_str().unwrap_or("") == "DS_CYCLE" =>
+            {
+                Some(n.value as f64)
+            }
+            _ => None,
+        })
+        .fold(0.0, f64::max)
+}
+
+/// The STATUSTEXTs among the tap's events, each prefixed by its sender (`companion:` or
+/// `autopilot:`), for failure messages.
+pub fn tap_texts(ev: &[dynsoar::runtime::companion::tap::TapEvent]) -> Vec<String> {
+    ev.iter()
+        .filter_map(|e| match &e.msg {
+            Some(M::STATUSTEXT(s)) => Some(format!(
+                "{}: {}",
+                if e.from_companion {
+                    "companion"
+                } else {
+                    "autopilot"
+                },
+                s.text.to_str().unwrap_or("")
+            )),
+            _ => None,
+        })
+        .collect()
 }

@@ -51,6 +51,12 @@ pub const PLANE_MODE_GUIDED: u32 = 15;
 /// ArduPlane LOITER custom mode.
 pub const PLANE_MODE_LOITER: u32 = 12;
 
+/// Shortest recovery after a disengagement in GUIDED, s of flight time.
+pub const RECOVERY_MIN_S: f64 = 0.5;
+/// Longest recovery, s of flight time: then the autopilot's navigation takes over (after its
+/// GUID_TIMEOUT on the last, wings-level climb target).
+pub const RECOVERY_MAX_S: f64 = 5.0;
+
 /// Name of an ArduPlane custom mode ([`crate::runtime::mav::PlaneMode`]).
 pub fn plane_mode_name(m: u32) -> &'static str {
     crate::runtime::mav::PlaneMode::from_number(m)
@@ -116,6 +122,10 @@ pub struct Summary {
     pub failed_solves: u64,
     /// Setpoints sent.
     pub setpoints: u64,
+    /// Recoveries flown after a disengagement in GUIDED.
+    pub recoveries: u64,
+    /// Recovery setpoints sent (wings level, pull-out and climb).
+    pub recovery_setpoints: u64,
     /// Messages received / undecodable.
     pub received: u64,
     /// Values rejected by checks (non-finite, out of range, stale).
@@ -260,6 +270,10 @@ pub struct Companion {
     /// A re-join that stepped back across the cycle's end: the next wrap is the one already
     /// counted, not a new cycle.
     skip_wrap: bool,
+    /// Flight time a recovery started (a disengagement in GUIDED): until it ends the
+    /// companion streams the wings-level pull-out and climb of
+    /// [`tracker::recovery_setpoint`] instead of going silent on a dive's last target.
+    recovery_since_s: Option<f64>,
     last_phase_flight_s: f64,
     cycles: u64,
     cycle_start_consumed_j: Option<f64>,
@@ -337,6 +351,7 @@ impl Companion {
             phase_s: None,
             join_hint_s: None,
             skip_wrap: false,
+            recovery_since_s: None,
             last_phase_flight_s: 0.0,
             cycles: 0,
             cycle_start_consumed_j: None,
@@ -420,6 +435,73 @@ impl Companion {
             apm::MavSeverity::MAV_SEVERITY_WARNING,
             &format!("DS off: {why}"),
         );
+        // Still in GUIDED, the autopilot would hold the last target (perhaps a dive near the
+        // ground) for its GUID_TIMEOUT: recover to wings level and a climb first.
+        if self.v.link_up && self.v.mode == Some(PLANE_MODE_GUIDED) {
+            self.recovery_since_s = Some(now_s);
+            self.summary.recoveries += 1;
+        }
+    }
+
+    /// Stream the recovery attitude while a recovery runs; end it once the aircraft climbs
+    /// clear of the floor (no sooner than [`RECOVERY_MIN_S`], no later than
+    /// [`RECOVERY_MAX_S`]) or the autopilot leaves GUIDED. Its last target, a wings-level
+    /// climb, is what the autopilot holds until its own navigation takes over.
+    fn step_recovery(&mut self, now: Instant) {
+        let Some(t0) = self.recovery_since_s else {
+            return;
+        };
+        let t = self.flight_now(now);
+        let Some(m) = self.measured() else {
+            self.recovery_since_s = None;
+            return;
+        };
+        if !self.v.link_up || self.v.mode != Some(PLANE_MODE_GUIDED) {
+            self.recovery_since_s = None;
+            return;
+        }
+        let floor = self.params.get("DS_HMIN") + self.params.get("DS_HMARGIN");
+        let ac = self.opts.aircraft.aircraft();
+        let g = crate::physics::constants::G_MPS2;
+        let tau = self.opts.config.tracker.attitude_tau_s;
+        let clear = m.climb_mps >= 0.0
+            && m.h_m >= floor + 1.0
+            && tracker::pull_out_height_m(&ac, g, tau, &m) >= floor + 1.0;
+        let elapsed = t - t0;
+        if (clear && elapsed >= RECOVERY_MIN_S) || elapsed >= RECOVERY_MAX_S || elapsed.is_nan() {
+            self.recovery_since_s = None;
+            self.status(
+                apm::MavSeverity::MAV_SEVERITY_INFO,
+                &format!(
+                    "DS recovered: h {:.1} m climb {:.1} m/s",
+                    m.h_m, m.climb_mps
+                ),
+            );
+            return;
+        }
+        let (roll, pitch, thrust) = tracker::recovery_setpoint(&ac, g, tau, &m);
+        self.push_attitude_target(roll, pitch, thrust, m.yaw_rad);
+        self.summary.recovery_setpoints += 1;
+    }
+
+    /// Queue one SET_ATTITUDE_TARGET (quaternion and thrust; body rates ignored).
+    fn push_attitude_target(&mut self, roll_rad: f64, pitch_rad: f64, thrust: f64, yaw_rad: f64) {
+        let q = tracker::quaternion(roll_rad, pitch_rad, yaw_rad);
+        let (ts, tc) = (self.v.sysid.unwrap_or(1), self.v.compid);
+        self.outbox
+            .push(apm::MavMessage::SET_ATTITUDE_TARGET(apm::SET_ATTITUDE_TARGET_DATA {
+                time_boot_ms: self.seq_boot_ms,
+                q,
+                body_roll_rate: 0.0,
+                body_pitch_rate: 0.0,
+                body_yaw_rate: 0.0,
+                thrust: thrust as f32,
+                target_system: ts,
+                target_component: tc,
+                type_mask: apm::AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
+                    | apm::AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+                    | apm::AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE,
+            }));
     }
 
     /// Handle one decoded message.
@@ -780,6 +862,7 @@ impl Companion {
     /// Compute and queue one setpoint (engaged only).
     fn step_control(&mut self, now: Instant) {
         if !self.engaged() {
+            self.step_recovery(now);
             return;
         }
         let t = self.flight_now(now);
@@ -842,22 +925,7 @@ impl Companion {
         self.phase_s = Some(ph);
         self.last_phase_flight_s = t;
         self.last_sp = Some(sp);
-        let q = tracker::quaternion(sp.roll_rad, sp.pitch_rad, m.yaw_rad);
-        let (ts, tc) = (self.v.sysid.unwrap_or(1), self.v.compid);
-        self.outbox
-            .push(apm::MavMessage::SET_ATTITUDE_TARGET(apm::SET_ATTITUDE_TARGET_DATA {
-                time_boot_ms: self.seq_boot_ms,
-                q,
-                body_roll_rate: 0.0,
-                body_pitch_rate: 0.0,
-                body_yaw_rate: 0.0,
-                thrust: sp.thrust as f32,
-                target_system: ts,
-                target_component: tc,
-                type_mask: apm::AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
-                    | apm::AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
-                    | apm::AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE,
-            }));
+        self.push_attitude_target(sp.roll_rad, sp.pitch_rad, sp.thrust, m.yaw_rad);
         self.summary.setpoints += 1;
     }
 
@@ -1234,9 +1302,20 @@ impl Companion {
             return;
         };
         self.state = DsState::Ready;
+        if self.recovery_since_s.is_some() {
+            return;
+        }
         let env = &self.opts.config.envelope;
         let floor = self.params.get("DS_HMIN") + self.params.get("DS_HMARGIN");
         if m.h_m < floor + 1.0 || m.airspeed_mps < env.v_min_mps || m.airspeed_mps > env.v_max_mps {
+            return;
+        }
+        // The same margin on the predicted pull-out, so a join is not undone by the height
+        // guard's next check (engage, disengage, engage within milliseconds).
+        let tau = self.opts.config.tracker.attitude_tau_s;
+        let ac = self.opts.aircraft.aircraft();
+        if tracker::pull_out_height_m(&ac, crate::physics::constants::G_MPS2, tau, &m) < floor + 1.0
+        {
             return;
         }
         if self.wind_ok().is_err() {
@@ -1346,6 +1425,12 @@ pub fn format_summary(s: &Summary) -> String {
         "flight {:.0} s, engaged {:.0} s, {} cycles, {} plans ({} failed solves), {} setpoints, {} messages, {} values rejected",
         s.flight_s, s.engaged_s, s.cycles, s.plans, s.failed_solves, s.setpoints, s.received, s.rejected_values
     );
+    if s.recoveries > 0 {
+        out.push_str(&format!(
+            ", {} recoveries ({} recovery setpoints)",
+            s.recoveries, s.recovery_setpoints
+        ));
+    }
     if let Some((vr, p, c)) = s.wind {
         out.push_str(&format!(
             "\nwind estimate V_R {vr:.2} m/s, p {p:.3}, confidence {c:.2}"
@@ -1367,6 +1452,25 @@ fn raw_bytes(raw: &MAVLinkMessageRaw) -> Vec<u8> {
     match raw {
         MAVLinkMessageRaw::V1(m) => m.raw_bytes().to_vec(),
         MAVLinkMessageRaw::V2(m) => m.raw_bytes().to_vec(),
+    }
+}
+
+/// Send (and log) everything the core queued.
+async fn send_outbox(
+    core: &mut Companion,
+    conn: &mavlink::AsyncDialectConnection<mavlink::static_dialect::StaticDialect<apm::MavMessage>>,
+    tlog: &mut Option<(crate::runtime::tlog::TlogWriter, PathBuf)>,
+) {
+    let header = core.header();
+    for msg in core.outbox.drain(..) {
+        if let Some((w, _)) = tlog.as_mut() {
+            let mut raw = mavlink::MAVLinkV2MessageRaw::new();
+            raw.serialize_message(header, &msg);
+            let _ = w.write_frame_now(raw.raw_bytes());
+        }
+        if let Err(e) = conn.send(&header, &msg).await {
+            tracing::debug!("send {}: {e}", msg.message_name());
+        }
     }
 }
 
@@ -1511,17 +1615,16 @@ pub async fn run(
                 let _ = tx.blocking_send(out);
             });
         }
-        let header = core.header();
-        for msg in core.outbox.drain(..) {
-            if let Some((w, _)) = tlog.as_mut() {
-                let mut raw = mavlink::MAVLinkV2MessageRaw::new();
-                raw.serialize_message(header, &msg);
-                let _ = w.write_frame_now(raw.raw_bytes());
-            }
-            if let Err(e) = conn.send(&header, &msg).await {
-                tracing::debug!("send {}: {e}", msg.message_name());
-            }
-        }
+        send_outbox(&mut core, &conn, &mut tlog).await;
+    }
+    // Stopping while engaged in GUIDED: the autopilot would hold the last cycle target for
+    // its GUID_TIMEOUT, so leave it a wings-level climb instead.
+    if core.engaged() {
+        let now = Instant::now();
+        let t = core.flight_now(now);
+        core.disengage("companion stopping", t);
+        core.step_recovery(now);
+        send_outbox(&mut core, &conn, &mut tlog).await;
     }
     reader.abort();
     let mut summary = core.finish(Instant::now());

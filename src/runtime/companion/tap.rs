@@ -4,6 +4,12 @@
 //! frames in either direction (a ground station's commands, a NaN wind sample, garbage) and
 //! can cut the link.
 //!
+//! The two relay threads never wait for a reader: a received datagram is forwarded first and
+//! then handed, raw and time-stamped, to an unbounded channel. Frames are decoded into the
+//! log only when a reader asks ([`Tap::events`], [`Tap::events_from`], [`Tap::take`]). A test
+//! that scans a long recording every 100 ms once held the log's lock long enough to delay the
+//! relayed setpoints by tenths of a second of flight at 10x speed-up.
+//!
 //! The companion connects with `udpout:127.0.0.1:<tap port>`; the tap sends to the
 //! autopilot's `udpin` address.
 
@@ -12,7 +18,8 @@ use mavlink::dialects::ardupilotmega as apm;
 use mavlink::Message;
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::mpsc;
+use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
 /// One frame that passed the tap.
@@ -30,10 +37,17 @@ pub struct TapEvent {
     pub msg: Option<apm::MavMessage>,
 }
 
+/// A datagram as it passed: wall time, direction (true: from the companion), bytes.
+type Raw = (Instant, bool, Vec<u8>);
+
 struct Inner {
     sock_c: UdpSocket,
     sock_a: UdpSocket,
     companion: Mutex<Option<SocketAddr>>,
+    /// Where the relay threads drop what passed (never blocks them).
+    raw_tx: mpsc::Sender<Raw>,
+    /// Read (and decoded into `log`) only by readers, under `log`'s lock.
+    raw_rx: Mutex<mpsc::Receiver<Raw>>,
     log: Mutex<Vec<TapEvent>>,
     cut: AtomicBool,
     stop: AtomicBool,
@@ -73,10 +87,13 @@ impl Tap {
         sock_a.connect(autopilot)?;
         sock_c.set_read_timeout(Some(Duration::from_millis(50)))?;
         sock_a.set_read_timeout(Some(Duration::from_millis(50)))?;
+        let (raw_tx, raw_rx) = mpsc::channel();
         let inner = Arc::new(Inner {
             sock_c,
             sock_a,
             companion: Mutex::new(None),
+            raw_tx,
+            raw_rx: Mutex::new(raw_rx),
             log: Mutex::new(Vec::new()),
             cut: AtomicBool::new(false),
             stop: AtomicBool::new(false),
@@ -87,13 +104,14 @@ impl Tap {
             let mut buf = [0u8; 65536];
             while !a.stop.load(Ordering::Relaxed) {
                 if let Ok((n, from)) = a.sock_c.recv_from(&mut buf) {
+                    let at = Instant::now();
                     if let Ok(mut c) = a.companion.lock() {
                         *c = Some(from);
                     }
-                    a.note(&buf[..n], true);
                     if !a.cut.load(Ordering::Relaxed) {
                         let _ = a.sock_a.send(&buf[..n]);
                     }
+                    a.note(at, &buf[..n], true);
                 }
             }
         });
@@ -105,8 +123,9 @@ impl Tap {
                     if b.cut.load(Ordering::Relaxed) {
                         continue;
                     }
-                    b.note(&buf[..n], false);
+                    let at = Instant::now();
                     b.to_companion(&buf[..n]);
+                    b.note(at, &buf[..n], false);
                 }
             }
         });
@@ -147,12 +166,39 @@ impl Tap {
 
     /// A copy of everything recorded so far.
     pub fn events(&self) -> Vec<TapEvent> {
-        self.inner.log.lock().map(|l| l.clone()).unwrap_or_default()
+        self.events_from(0)
+    }
+
+    /// A copy of what was recorded from the `start`-th event on (empty if there are no more):
+    /// a reader that keeps its own copy polls with `events_from(copy.len())`.
+    pub fn events_from(&self, start: usize) -> Vec<TapEvent> {
+        self.inner
+            .synced()
+            .map(|l| l.get(start..).map(<[TapEvent]>::to_vec).unwrap_or_default())
+            .unwrap_or_default()
+    }
+
+    /// How many events were recorded so far.
+    pub fn len(&self) -> usize {
+        self.inner.synced().map(|l| l.len()).unwrap_or(0)
+    }
+
+    /// True if nothing was recorded (yet, or since the last [`Tap::clear`] or [`Tap::take`]).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Everything recorded so far, and forget it (one step: nothing falls between the two).
+    pub fn take(&self) -> Vec<TapEvent> {
+        self.inner
+            .synced()
+            .map(|mut l| std::mem::take(&mut *l))
+            .unwrap_or_default()
     }
 
     /// Forget what was recorded.
     pub fn clear(&self) {
-        if let Ok(mut l) = self.inner.log.lock() {
+        if let Some(mut l) = self.inner.synced() {
             l.clear();
         }
     }
@@ -190,22 +236,31 @@ impl Tap {
 }
 
 impl Inner {
-    fn note(&self, buf: &[u8], from_companion: bool) {
+    /// Hand a datagram that passed to the readers (a channel send: never waits for them).
+    fn note(&self, at: Instant, buf: &[u8], from_companion: bool) {
         if !self.record.load(Ordering::Relaxed) {
             return;
         }
-        let at = Instant::now();
-        if let Ok(mut l) = self.log.lock() {
-            for (sysid, compid, msg) in decode_frames(buf) {
-                l.push(TapEvent {
-                    at,
-                    from_companion,
-                    sysid,
-                    compid,
-                    msg,
-                });
+        let _ = self.raw_tx.send((at, from_companion, buf.to_vec()));
+    }
+
+    /// The log with every datagram handed over so far decoded into it.
+    fn synced(&self) -> Option<MutexGuard<'_, Vec<TapEvent>>> {
+        let mut log = self.log.lock().ok()?;
+        if let Ok(rx) = self.raw_rx.lock() {
+            while let Ok((at, from_companion, bytes)) = rx.try_recv() {
+                for (sysid, compid, msg) in decode_frames(&bytes) {
+                    log.push(TapEvent {
+                        at,
+                        from_companion,
+                        sysid,
+                        compid,
+                        msg,
+                    });
+                }
             }
         }
+        Some(log)
     }
 
     fn to_companion(&self, bytes: &[u8]) {

@@ -186,6 +186,39 @@ pub fn pull_out_height_m(ac: &Aircraft, g_mps2: f64, tau_s: f64, m: &Measured) -
     m.h_m - w * tau_s - w * w / (2.0 * a_up)
 }
 
+/// Flight-path angle the recovery climbs at once the pull-out is done, rad (5 deg).
+pub const RECOVERY_CLIMB_RAD: f64 = 0.087;
+
+/// The recovery attitude after a disengagement in GUIDED: wings level and full throttle;
+/// while the flight path is below [`RECOVERY_CLIMB_RAD`], the pitch that gives `0.9 C_Lmax`
+/// (the pull-out [`pull_out_height_m`] assumes) on the flight path `tau` ahead, so the
+/// attitude lag does not eat the angle of attack while `gamma` rises; then the pitch of a
+/// shallow climb at the lift coefficient that carries the weight at the measured airspeed.
+/// The autopilot holds the last attitude target for its `GUID_TIMEOUT` once the stream
+/// stops, so the last target the companion sends must be a safe one, not a point of a dive.
+/// Returns `(roll, pitch, throttle)` in rad, rad and 0..1.
+pub fn recovery_setpoint(ac: &Aircraft, g_mps2: f64, tau_s: f64, m: &Measured) -> (f64, f64, f64) {
+    let v = m.airspeed_mps.max(1.0);
+    let q_s = 0.5 * crate::physics::constants::RHO_SEA_LEVEL_KG_M3 * v * v * ac.wing_area_m2;
+    let cl_pull = 0.9 * ac.cl_max;
+    let gamma = m.gamma_rad();
+    let pitch = if gamma < RECOVERY_CLIMB_RAD {
+        let bank = if m.roll_rad.is_finite() {
+            m.roll_rad
+        } else {
+            0.0
+        };
+        let gamma_dot = (cl_pull * q_s * bank.cos() / ac.mass_kg - g_mps2 * gamma.cos()) / v;
+        let ahead = (gamma + tau_s.max(0.0) * gamma_dot.max(0.0)).min(RECOVERY_CLIMB_RAD);
+        attitude_from_controls(ac, ahead, 0.0, cl_pull).1
+    } else {
+        let cl = (ac.mass_kg * g_mps2 / q_s).clamp(0.0, cl_pull);
+        attitude_from_controls(ac, RECOVERY_CLIMB_RAD, 0.0, cl).1
+    };
+    let pitch = if pitch.is_finite() { pitch } else { 0.0 };
+    (0.0, pitch.clamp(-1.3, 1.3), 1.0)
+}
+
 /// Advance the phase: by flight time `dt` from the predicted phase (so it moves through the
 /// plan's straight segments, where the heading says little), corrected toward the heading
 /// phase at most `slew dt` (the phase runs between `1 - slew` and `1 + slew` times flight
@@ -487,6 +520,52 @@ mod tests {
         };
         let h = pull_out_height_m(&ac, g, 0.25, &dive);
         assert!(h < 10.0 - 5.0 && h > 10.0 - 12.0, "{h}");
+    }
+
+    #[test]
+    fn recovery_pulls_out_wings_level_then_climbs_at_the_weight_carrying_lift() {
+        let ac = Aircraft::paper();
+        let g = crate::physics::constants::G_MPS2;
+        let tau = 0.25;
+        let dive = Measured {
+            airspeed_mps: 14.0,
+            yaw_rad: 1.0,
+            h_m: 6.0,
+            climb_mps: -9.0,
+            roll_rad: 0.9,
+        };
+        let (roll, pitch, thr) = recovery_setpoint(&ac, g, tau, &dive);
+        assert_eq!((roll, thr), (0.0, 1.0));
+        // The nose above the flight path by the pull-out's angle of attack and the lead.
+        let gamma = dive.gamma_rad();
+        let cl = crate::physics::attitude::cl_from_attitude(&ac, pitch, gamma, 0.0);
+        assert!(
+            cl > 0.9 * ac.cl_max,
+            "C_L {cl} at the commanded pitch on the present path"
+        );
+        assert!(
+            pitch > gamma && pitch < RECOVERY_CLIMB_RAD + 0.5,
+            "{pitch} vs {gamma}"
+        );
+        // Without the lead (tau = 0) exactly 0.9 C_Lmax on the present flight path.
+        let (_, p0, _) = recovery_setpoint(&ac, g, 0.0, &dive);
+        let cl0 = crate::physics::attitude::cl_from_attitude(&ac, p0, gamma, 0.0);
+        assert!((cl0 - 0.9 * ac.cl_max).abs() < 1e-9, "{cl0}");
+        // Climbing past the target angle: the climb pitch at the weight-carrying C_L.
+        let up = Measured {
+            climb_mps: 3.0,
+            roll_rad: 0.0,
+            ..dive
+        };
+        let (_, pu, _) = recovery_setpoint(&ac, g, tau, &up);
+        let q_s =
+            0.5 * crate::physics::constants::RHO_SEA_LEVEL_KG_M3 * 14.0 * 14.0 * ac.wing_area_m2;
+        let cl_w = ac.mass_kg * g / q_s;
+        let cl_u = crate::physics::attitude::cl_from_attitude(&ac, pu, RECOVERY_CLIMB_RAD, 0.0);
+        assert!(
+            (cl_u - cl_w.min(0.9 * ac.cl_max)).abs() < 1e-9,
+            "{cl_u} vs {cl_w}"
+        );
     }
 
     #[test]
