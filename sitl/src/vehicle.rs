@@ -56,6 +56,18 @@ pub mod ids {
     pub const HOME_POSITION: u32 = 242;
 }
 
+/// A current in the cA of BATTERY_STATUS / SYS_STATUS `current_battery`. `-1` there means
+/// "not measured", so a measured -0.01 A (a battery charging at about 0.1 W) is sent as 0
+/// instead, as the consumed energy's -1 is.
+pub fn centiamps(amps: f64) -> i16 {
+    let ca = (amps * 100.0).round().clamp(-32767.0, 32767.0) as i16;
+    if ca == -1 {
+        0
+    } else {
+        ca
+    }
+}
+
 /// Default stream intervals, simulated s (ArduPlane-like).
 pub const DEFAULT_STREAMS: [(u32, f64); 9] = [
     (ids::HEARTBEAT, 1.0),
@@ -370,7 +382,7 @@ impl Sitl {
             energy_consumed: hj,
             temperature: i16::MAX,
             voltages: volts,
-            current_battery: (cur_a * 100.0).round().clamp(-32767.0, 32767.0) as i16,
+            current_battery: centiamps(cur_a),
             id: 0,
             battery_function: MavBatteryFunction::MAV_BATTERY_FUNCTION_ALL,
             mavtype: MavBatteryType::MAV_BATTERY_TYPE_LION,
@@ -424,7 +436,7 @@ impl Sitl {
                         | MavSysStatusSensor::MAV_SYS_STATUS_AHRS,
                     load: 100,
                     voltage_battery: (v * 1000.0) as u16,
-                    current_battery: (cur_a * 100.0).round().clamp(-32767.0, 32767.0) as i16,
+                    current_battery: centiamps(cur_a),
                     battery_remaining: (p.battery.soc() * 100.0).round() as i8,
                     ..SYS_STATUS_DATA::DEFAULT
                 })]
@@ -1085,5 +1097,21 @@ fn mav_sender(raw: &[u8]) -> (u8, u8) {
             raw.get(3).copied().unwrap_or(0),
             raw.get(4).copied().unwrap_or(0),
         ),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::centiamps;
+
+    #[test]
+    fn a_measured_current_is_never_sent_as_the_unknown_marker() {
+        assert_eq!(centiamps(-0.012), 0);
+        assert_eq!(centiamps(-0.006), 0);
+        assert_eq!(centiamps(-0.016), -2);
+        assert_eq!(centiamps(1.234), 123);
+        assert_eq!(centiamps(-2.5), -250);
+        assert_eq!(centiamps(1e9), 32767);
+        assert_eq!(centiamps(f64::NAN), 0);
     }
 }
