@@ -7,8 +7,8 @@
 //! The two relay threads never wait for a reader: a received datagram is forwarded first and
 //! then handed, raw and time-stamped, to an unbounded channel. Frames are decoded into the
 //! log only when a reader asks ([`Tap::events`], [`Tap::events_from`], [`Tap::take`]). A test
-//! that scans a long recording every 100 ms once held the log's lock long enough to delay the
-//! relayed setpoints by tenths of a second of flight at 10x speed-up.
+//! that copied the whole recording every 100 ms once held the log's lock for 8 ms per copy
+//! (33 000 frames), delaying relayed frames by up to about 0.16 s of flight at 10x speed-up.
 //!
 //! The companion connects with `udpout:127.0.0.1:<tap port>`; the tap sends to the
 //! autopilot's `udpin` address.
