@@ -851,7 +851,6 @@ pub fn solve(
         let mut last_status = SolverStatus::Unsolved;
         let mut elastic = false;
         let mut last_p: Vec<f64> = Vec::new();
-        let mut last_pm: Option<CscMatrix<f64>> = None;
         // Self-scaling (Oren-Luenberger) of the convexified Hessian from the last step's
         // secant: B s against the change of the Lagrangian's gradient along s.
         let mut hscale = 1.0f64;
@@ -889,7 +888,6 @@ pub fn solve(
             }
             let p_mat = p_pat.matrix(&p_vals);
             last_p = p_vals;
-            last_pm = Some(p_mat.clone());
             let tq = Instant::now();
             let r = if elastic {
                 let nu_e = (10.0 * nu).max(100.0);
@@ -1216,9 +1214,11 @@ pub fn solve(
         }
         prev_d.clone_from(&d);
         secant = None;
-        if let (true, Some(zt), Some(pm)) = (self_scale, accepted.as_ref(), last_pm.as_ref()) {
-            // The step actually taken (a corrected extrapolation is not a multiple of `d`).
+        if let (true, Some(zt), false) = (self_scale, accepted.as_ref(), last_p.is_empty()) {
+            // The step actually taken (a corrected extrapolation is not a multiple of `d`),
+            // against the Hessian of the last QP.
             let s_step: Vec<f64> = (0..n).map(|j| (zt[j] - z[j]) / tr.scale[j]).collect();
+            let pm = p_pat.matrix(&last_p);
             let mut sbs = 0.0;
             for c in 0..n {
                 for p in pm.colptr[c]..pm.colptr[c + 1] {
