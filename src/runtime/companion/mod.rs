@@ -51,6 +51,10 @@ pub const PLANE_MODE_GUIDED: u32 = 15;
 /// ArduPlane LOITER custom mode.
 pub const PLANE_MODE_LOITER: u32 = 12;
 
+/// Height above the steering floor (m) that the aircraft and its predicted pull-out must
+/// have to engage, and to end a recovery.
+pub const ENGAGE_MARGIN_M: f64 = 1.0;
+
 /// Shortest recovery after a disengagement in GUIDED, s of flight time.
 pub const RECOVERY_MIN_S: f64 = 0.5;
 /// Longest recovery, s of flight time: then the autopilot's navigation takes over (after its
@@ -460,13 +464,7 @@ impl Companion {
             self.recovery_since_s = None;
             return;
         }
-        let floor = self.params.get("DS_HMIN") + self.params.get("DS_HMARGIN");
-        let ac = self.opts.aircraft.aircraft();
-        let g = crate::physics::constants::G_MPS2;
-        let tau = self.opts.config.tracker.attitude_tau_s;
-        let clear = m.climb_mps >= 0.0
-            && m.h_m >= floor + 1.0
-            && tracker::pull_out_height_m(&ac, g, tau, &m) >= floor + 1.0;
+        let clear = m.climb_mps >= 0.0 && self.clear_of_floor(&m);
         let elapsed = t - t0;
         if (clear && elapsed >= RECOVERY_MIN_S) || elapsed >= RECOVERY_MAX_S || elapsed.is_nan() {
             self.recovery_since_s = None;
@@ -479,7 +477,12 @@ impl Companion {
             );
             return;
         }
-        let (roll, pitch, thrust) = tracker::recovery_setpoint(&ac, g, tau, &m);
+        let (roll, pitch, thrust) = tracker::recovery_setpoint(
+            &self.opts.aircraft.aircraft(),
+            crate::physics::constants::G_MPS2,
+            self.opts.config.tracker.attitude_tau_s,
+            &m,
+        );
         self.push_attitude_target(roll, pitch, thrust, m.yaw_rad);
         self.summary.recovery_setpoints += 1;
     }
@@ -789,7 +792,7 @@ impl Companion {
         if !self.engaged() {
             return;
         }
-        let floor = self.params.get("DS_HMIN") + self.params.get("DS_HMARGIN");
+        let floor = self.floor_m();
         if let Some(h) = self.v.h_m {
             if h < floor {
                 let t = self.flight_now(now);
@@ -799,11 +802,7 @@ impl Companion {
         }
         // Predictive: a dive that could not be pulled out above the floor any more.
         if let Some(m) = self.measured() {
-            let ac = self.opts.aircraft.aircraft();
-            let tau = self.opts.config.tracker.attitude_tau_s;
-            let h_pull =
-                tracker::pull_out_height_m(&ac, crate::physics::constants::G_MPS2, tau, &m);
-            if h_pull < floor {
+            if self.pull_out_m(&m) < floor {
                 let t = self.flight_now(now);
                 self.disengage(
                     &format!(
@@ -814,6 +813,28 @@ impl Companion {
                 );
             }
         }
+    }
+
+    /// The steering floor `DS_HMIN + DS_HMARGIN`, m.
+    fn floor_m(&self) -> f64 {
+        self.params.get("DS_HMIN") + self.params.get("DS_HMARGIN")
+    }
+
+    /// Lowest height of a pull-out started now ([`tracker::pull_out_height_m`]), m.
+    fn pull_out_m(&self, m: &tracker::Measured) -> f64 {
+        tracker::pull_out_height_m(
+            &self.opts.aircraft.aircraft(),
+            crate::physics::constants::G_MPS2,
+            self.opts.config.tracker.attitude_tau_s,
+            m,
+        )
+    }
+
+    /// Height and predicted pull-out both at least [`ENGAGE_MARGIN_M`] above the floor: where
+    /// the companion may engage and where a recovery may end.
+    fn clear_of_floor(&self, m: &tracker::Measured) -> bool {
+        let h = self.floor_m() + ENGAGE_MARGIN_M;
+        m.h_m >= h && self.pull_out_m(m) >= h
     }
 
     fn measured(&self) -> Option<tracker::Measured> {
@@ -1306,15 +1327,11 @@ impl Companion {
             return;
         }
         let env = &self.opts.config.envelope;
-        let floor = self.params.get("DS_HMIN") + self.params.get("DS_HMARGIN");
-        if m.h_m < floor + 1.0 || m.airspeed_mps < env.v_min_mps || m.airspeed_mps > env.v_max_mps {
-            return;
-        }
-        // The same margin on the predicted pull-out, so a join is not undone by the height
+        // The margin on the predicted pull-out too, so a join is not undone by the height
         // guard's next check (engage, disengage, engage within milliseconds).
-        let tau = self.opts.config.tracker.attitude_tau_s;
-        let ac = self.opts.aircraft.aircraft();
-        if tracker::pull_out_height_m(&ac, crate::physics::constants::G_MPS2, tau, &m) < floor + 1.0
+        if !self.clear_of_floor(&m)
+            || m.airspeed_mps < env.v_min_mps
+            || m.airspeed_mps > env.v_max_mps
         {
             return;
         }
@@ -1362,8 +1379,7 @@ impl Companion {
         let n = plan.states.len() as f64;
         let h_mean = plan.states.iter().map(|x| x.h_m).sum::<f64>() / n;
         let v_mean = plan.states.iter().map(|x| x.v_mps).sum::<f64>() / n;
-        let floor = self.params.get("DS_HMIN") + self.params.get("DS_HMARGIN");
-        let h_join = h_mean.max(floor + 3.0);
+        let h_join = h_mean.max(self.floor_m() + 3.0);
         let radius = (v_mean * plan.tf_s / std::f64::consts::TAU).clamp(10.0, 500.0);
         // psi increasing is clockwise seen from above; DO_REPOSITION param4 != 0 is CCW.
         let ccw = if plan.turn_sign >= 0.0 { 0.0 } else { 1.0 };
