@@ -23,14 +23,19 @@ fn text_of(e: &TapEvent) -> Option<String> {
     }
 }
 
-/// The last GLOBAL_POSITION_INT from the autopilot: (height m, climb m/s).
-fn last_position(ev: &[TapEvent]) -> Option<(f64, f64)> {
-    ev.iter().rev().find_map(|e| match &e.msg {
+/// A GLOBAL_POSITION_INT from the autopilot: (height m, climb m/s).
+fn position(e: &TapEvent) -> Option<(f64, f64)> {
+    match &e.msg {
         Some(M::GLOBAL_POSITION_INT(g)) if !e.from_companion => {
             Some((g.relative_alt as f64 * 1e-3, -(g.vz as f64) * 0.01))
         }
         _ => None,
-    })
+    }
+}
+
+/// The last one among the events.
+fn last_position(ev: &[TapEvent]) -> Option<(f64, f64)> {
+    ev.iter().rev().find_map(position)
 }
 
 /// Roll and pitch (rad) of an attitude quaternion `[w, x, y, z]`.
@@ -157,13 +162,8 @@ fn disengaging_in_a_low_dive_recovers_wings_level_then_hands_back() {
     // The glider pulled out above the ground and was climbing when the companion let go.
     let track: Vec<(std::time::Instant, f64, f64)> = ev
         .iter()
-        .filter(|e| !e.from_companion && e.at > off)
-        .filter_map(|e| match &e.msg {
-            Some(M::GLOBAL_POSITION_INT(g)) => {
-                Some((e.at, g.relative_alt as f64 * 1e-3, -(g.vz as f64) * 0.01))
-            }
-            _ => None,
-        })
+        .filter(|e| e.at > off)
+        .filter_map(|e| position(e).map(|(h, c)| (e.at, h, c)))
         .collect();
     let h_low = track
         .iter()
