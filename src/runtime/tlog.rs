@@ -110,7 +110,7 @@ impl RotatingTlog {
         std::fs::create_dir_all(dir)?;
         let path = Self::new_path(dir, prefix, 0);
         let current = TlogWriter::create(&path)?;
-        let mut r = RotatingTlog {
+        let r = RotatingTlog {
             dir: dir.to_path_buf(),
             prefix: prefix.to_string(),
             rotation,
