@@ -5,13 +5,13 @@
 //! The mass compared is the energy-storage part `m_sp0 + m_bat` (eq. 19 from `E_charge`).
 //! The propulsion mass `m_T` follows the peak thrust power, and with thrust entering linearly
 //! the optimum is bang-bang: that peak is `T_max` times the speed at the burst, set by the cap
-//! and the cycle's shape, not by the wind (NOTES.md); it is printed, not compared.
+//! and the cycle's shape, not by the wind (docs/paper-notes.md); it is printed, not compared.
 //!
 //! Settings (CI budget): M = 40 nodes, cycles every 6 h (0, 6, 12, 18 h solar time), DS only,
 //! h_min = 1 m, thrust cap T_max = 10 N (so m_T does not just echo a bang-bang peak at 30 N,
-//! NOTES.md), Table 1's solar reading; each case is a separate `dynsoar size` process, run in
-//! parallel. The comparison allows 2 % of the larger mass (solver tolerance and the
-//! multimodality noted in NOTES.md). Two open loops are not compared (an unconverged or
+//! docs/paper-notes.md), Table 1's solar reading; each case is a separate `dynsoar size`
+//! process, run in parallel. The comparison allows 2 % of the larger mass (solver tolerance
+//! and the multimodality noted in docs/paper-notes.md). Two open loops are not compared (an unconverged or
 //! locally optimal day can have either sign of difference in its deficit).
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 

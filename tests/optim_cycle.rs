@@ -1,4 +1,4 @@
-//! The cycle optimiser (issue 3, "Must show"): re-integration, energy bookkeeping, the
+//! The cycle optimiser: re-integration, energy bookkeeping, the
 //! no-wind/no-sun steady turn, DS better than no DS, independent KKT check, and the CLI.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
@@ -143,8 +143,8 @@ fn no_wind_no_sun_gives_the_minimum_power_steady_level_turn() {
     ocp.nodes = 30;
     let p = problem_with_sun(&ac, WindField::new(WindProfile::Calm), &Sun::NONE, 1.0, ocp);
     assert_eq!(p.i1_w, 0.0);
-    // The height is a free direction here (no wind). Until session 3 (t_f kept out of the
-    // per-block clipping) this stopped at the iteration limit; now it must converge.
+    // The height is a free direction here (no wind): a case that needs `t_f` kept out of
+    // the per-block Hessian clipping to converge.
     let s = solve_cycle(&p, &single(), None).unwrap();
     println!(
         "status {:?} after {} iterations, KKT {:.1e}",
@@ -179,7 +179,7 @@ fn no_wind_no_sun_gives_the_minimum_power_steady_level_turn() {
 
 #[test]
 fn dynamic_soaring_beats_no_wind_in_the_same_sun() {
-    // Both with the multistart: each case is multimodal (NOTES.md).
+    // Both with the multistart: each case is multimodal (docs/paper-notes.md).
     let p = dusk_problem(30);
     let multi = SqpSettings::default();
     let s = solve_cycle(&p, &multi, None).unwrap();

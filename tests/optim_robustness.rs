@@ -1,12 +1,10 @@
-//! Robustness of the cycle optimiser from the default initial guess over the grid
+//! Robustness of the cycle optimiser from the default initial guess over the robustness grid
 //! (time of day, V_R 2-12 m/s, p 0.1-1, h_min 0.5-5 m, both solar readings).
 //!
-//! The full 200-condition grid at M = 40 takes about 3.5 min of CPU (104 s wall) on this
-//! 2-core machine, most of the test budget, so this test runs the first 100 conditions of the
-//! same grid at the same M = 40 in parallel (about 50 s wall) and asserts the 99 %:
-//! at most one failure (100/100 in session 4; session 3 ran 48 and allowed two failures). The
-//! full-grid rates (200/200 at M = 40 and at M = 100 in session 6) are measured by
-//! `dynsoar bench optimizer --robustness 200` and reported in the README.
+//! The full 200-condition grid is too long for the test budget on 2 cores, so this test runs
+//! the first 100 conditions of the same grid at M = 40 in parallel and asserts a 99 %
+//! convergence rate: at most one failure. The full-grid rates are measured by
+//! `dynsoar bench optimizer --robustness 200` (docs/benchmarks.md).
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use dynsoar::optim::robust;
@@ -30,14 +28,13 @@ fn robustness_subset_converges_from_the_default_guess() {
         "robustness subset: {ok}/{n} = {:.1} % ({first} from the default start alone)",
         100.0 * rate
     );
-    // The floor: 99 % converged.
+    // The floor: 99 % converged.
     assert!(ok + 1 >= n, "only {ok}/{n} converged");
 }
 
-/// The weak-wind night cycles that ended at the iteration limit before session 6 (the QP's
-/// multipliers met the KKT test while the filter traded violation for objective along a flat
-/// objective; the first was session 5's one grid failure at M = 100) converge from the
-/// default start alone, without a fallback.
+/// Weak-wind night cycles, where the QP's multipliers meet the KKT test at an infeasible
+/// iterate along a flat objective (the case the SQP's feasibility-first rule is for),
+/// converge from the default start alone, without a fallback.
 #[test]
 fn weak_wind_night_cycles_converge_from_the_default_start() {
     for (p, h_min) in [(0.5, 5.0), (0.25, 1.0)] {

@@ -178,7 +178,7 @@ fn sun_json_from_spa_and_paper_model() {
         .unwrap();
     assert!(out.status.success());
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    // Row of shared/fixtures/sun_spa.csv: 45.691 deg, 268.0668 deg, 1321.41 W/m^2.
+    // Row of tests/data/sun_spa.csv: 45.691 deg, 268.0668 deg, 1321.41 W/m^2.
     assert!((v["elevation_deg"].as_f64().unwrap() - 45.691).abs() < 0.05);
     assert!((v["azimuth_deg"].as_f64().unwrap() - 268.0668).abs() < 0.05);
     assert!((v["extra_wm2"].as_f64().unwrap() - 1321.41).abs() < 13.2);

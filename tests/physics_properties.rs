@@ -171,7 +171,8 @@ fn i1_for_both_solar_readings_at_day_180_noon() {
     let noon = paper_sun(45.0, 180.0, 12.0);
     let t1 = aircraft::load(&params_dir().join("aircraft/paper_glider.toml")).unwrap();
     let alt = aircraft::load(&params_dir().join("aircraft/paper_glider_i1_553.toml")).unwrap();
-    // Section 3.3: I_1 = 553.8 W (the 0.64 reading); Table 1's 0.16 gives 138.5 W (NOTES.md).
+    // Section 3.3: I_1 = 553.8 W (the 0.64 reading); Table 1's 0.16 gives 138.5 W
+    // (docs/paper-notes.md).
     assert_close(
         553.8,
         alt.solar.i1_w(noon.irradiance_w_m2, alt.wing_area_m2),

@@ -1,4 +1,4 @@
-//! The models against the independent reference values of `shared/fixtures/model_reference.json`
+//! The models against the independent reference values of `tests/data/model_reference.json`
 //! (paper frame: x south, y east, h up; wind toward +x; Table 1 aircraft, rho 1.225, g 9.81).
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 mod common;

@@ -65,7 +65,7 @@ pub struct SweepArgs {
 pub struct SavedSweep {
     /// Aircraft file name.
     pub aircraft: String,
-    /// `eta_sc * eta_asc` (the solar reading, NOTES.md).
+    /// `eta_sc * eta_asc` (the solar reading, docs/paper-notes.md).
     pub eta_sc_eta_asc: f64,
     /// Environment file name.
     pub environment: String,

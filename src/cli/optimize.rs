@@ -819,7 +819,7 @@ fn robustness(n: usize, nodes: usize, smooth_w: f64) -> anyhow::Result<()> {
 
 /// A warning when the wind profile's near-ground floor is not below the clearance: the
 /// continuation below the floor is only C1, and a jump of `d2V_w/dh2` on the active clearance
-/// makes the SQP zigzag (README, robustness).
+/// makes the SQP zigzag (`WindField::DEFAULT_FLOOR_M`).
 pub fn floor_warning(p: &CycleProblem) -> Option<String> {
     let floor = p.model.wind.h_floor_m;
     let h_min = p.ocp.h_min_m;

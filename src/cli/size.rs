@@ -21,7 +21,7 @@ pub const E_CHARGE_DEFINITION: &str = "E_charge (eq. 16, mechanical-equivalent W
     dynsoar size --e-charge-wh 48.6 --p-thrust-max-w 15.8 --json   # eq. 19 arithmetic only\n\n\
     The propulsion mass m_T of eq. 19 follows the largest thrust power flown; with thrust entering\n\
     linearly the optimum is bang-bang, so that peak sits at T_max V and is set by the thrust cap\n\
-    (NOTES.md): pass --thrust-max-n or search caps with --thrust-caps.")]
+    (docs/paper-notes.md): pass --thrust-max-n or search caps with --thrust-caps.")]
 pub struct Args {
     /// Eq. 19 arithmetic only: E_charge, Wh (mechanical-equivalent).
     #[arg(long, requires = "p_thrust_max_w")]

@@ -11,7 +11,8 @@ use std::path::PathBuf;
 pub enum SunModel {
     /// NREL SPA from latitude, longitude and UTC (what the companion uses in flight).
     Spa,
-    /// The paper's eqs. 2-3 in local solar time (morning/afternoon fixed as NOTES.md says).
+    /// The paper's eqs. 2-3 in local solar time (morning and afternoon told apart:
+    /// docs/paper-notes.md).
     Paper,
 }
 

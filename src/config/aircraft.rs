@@ -10,7 +10,7 @@ use std::path::Path;
 /// The paper's glider with Table 1's solar reading, embedded (same as
 /// `params/aircraft/paper_glider.toml`).
 pub const PAPER_GLIDER_TOML: &str = include_str!("../../params/aircraft/paper_glider.toml");
-/// The paper's glider with the 0.64 solar reading that gives `I_1 = 553.8 W` (NOTES.md).
+/// The paper's glider with the 0.64 solar reading that gives `I_1 = 553.8 W` (docs/paper-notes.md).
 pub const PAPER_GLIDER_I1_TOML: &str =
     include_str!("../../params/aircraft/paper_glider_i1_553.toml");
 

@@ -158,8 +158,8 @@ pub struct SolarFile {
     /// Factor on the top-of-atmosphere irradiance (cloud, atmosphere). Range 0-1.
     #[serde(default = "one")]
     pub attenuation: f64,
-    /// Override of the aircraft's `eta_sc eta_asc` (the solar reading, NOTES.md: 0.16 from
-    /// Table 1, 0.64 for the text's `I_1 = 553.8 W`). Range 0-1.
+    /// Override of the aircraft's `eta_sc eta_asc` (the solar reading, docs/paper-notes.md:
+    /// 0.16 from Table 1, 0.64 for the text's `I_1 = 553.8 W`). Range 0-1.
     #[serde(default)]
     pub panel_efficiency: Option<f64>,
 }

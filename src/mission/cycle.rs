@@ -9,7 +9,7 @@ use crate::physics::energy::EnergyTotals;
 use crate::physics::sun::Sun;
 use serde::{Deserialize, Serialize};
 
-/// Which objective the cycle optimiser maximises (NOTES.md: eq. 32 needs `t_f` bounds).
+/// Which objective the cycle optimiser maximises (docs/paper-notes.md: eq. 32 needs `t_f` bounds).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum ObjectiveChoice {

@@ -12,7 +12,7 @@ pub struct OptimFlags {
     #[arg(long, value_name = "M")]
     pub h_min: Option<f64>,
     /// Thrust cap T_max, N (default: the aircraft file's thrust_max_n). The propulsion mass of
-    /// eq. 19 follows the peak thrust power, which the cap sets (NOTES.md).
+    /// eq. 19 follows the peak thrust power, which the cap sets (docs/paper-notes.md).
     #[arg(long, value_name = "N")]
     pub thrust_max_n: Option<f64>,
     /// Minimum airspeed, m/s (default: the aircraft file's v_min_mps).

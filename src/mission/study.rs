@@ -94,7 +94,7 @@ pub const CASES: [Case; 8] = [
         tables: &[4],
         paper_ds: row(0.0, 0.0, 0.0, 0.0),
         paper_no_ds: None,
-        paper_note: "misprint: m_sp = 0 breaks m_sp = 0.2 kg + m_bat + m_T (NOTES.md)",
+        paper_note: "misprint: m_sp = 0 breaks m_sp = 0.2 kg + m_bat + m_T (docs/paper-notes.md)",
     },
     Case {
         label: "V_R = 5",

@@ -53,7 +53,7 @@ pub enum Objective {
     /// Maximise the cycle-average net power `E_sp / t_f` (default: what a mission needs).
     #[default]
     AvgPower,
-    /// Eq. 32: maximise the cycle energy `E_sp` (needs the `t_f` bounds, NOTES.md).
+    /// Eq. 32: maximise the cycle energy `E_sp` (needs the `t_f` bounds, docs/paper-notes.md).
     CycleEnergy,
 }
 
@@ -228,7 +228,7 @@ pub struct SqpSettings {
     /// Worker threads for the multistart; 0 = rayon default.
     pub threads: usize,
     /// Keep `t_f` out of the per-block Hessian clipping (default; see [`sqp`]). `false`
-    /// clips every stage block with its `t_f` row, as in session 2 (kept for comparison).
+    /// clips every stage block with its `t_f` row (for comparison).
     pub tf_apart: bool,
     /// In a warm-started run, recompute the stages' second derivatives every this many
     /// iterations (1 = every iteration); in between the Hessian is lagged: the kept second
@@ -236,7 +236,7 @@ pub struct SqpSettings {
     /// always current. Cold runs always recompute them: lagged from a cold start the SQP
     /// takes other paths, on average as good and about 30 % faster on the robustness grid,
     /// but the paper's no-DS case then ends at 46.1 W instead of 51.5 W in all four starts
-    /// (README). Default 2: warm re-solves 15-18 % faster (`dynsoar bench optimizer`).
+    /// (docs/optimizer.md). Default 2: warm re-solves 15-18 % faster (`dynsoar bench optimizer`).
     pub hessian_every: usize,
 }
 

@@ -1,4 +1,4 @@
-//! The robustness grid of issue 3: time of day, `V_R` 2-12 m/s, `p` 0.1-1, `h_min` 0.5-5 m,
+//! The optimiser's robustness grid: time of day, `V_R` 2-12 m/s, `p` 0.1-1, `h_min` 0.5-5 m,
 //! both solar readings (Table 1's 0.16 and the text's 0.64), each solved from the default
 //! initial guess (single start, one thread).
 

@@ -20,20 +20,18 @@
 //! terms are dropped and its curvature is the exact sum over the stages (floored at 1e-4),
 //! because every block clipped with its `t_f` row adds a positive part the other stages no
 //! longer cancel, and the `M`-fold over-stated `t_f` curvature made the iterate creep toward
-//! a `t_f` bound (5 of the 7 failures of the robustness grid; `DYNSOAR_TF_CLIP=1` restores
-//! the old form for comparison).
+//! a `t_f` bound (`DYNSOAR_TF_CLIP=1` clips `t_f` with the blocks, for comparison).
 //!
 //! Globalisation: a filter line search (Fletcher-Leyffer, in the simplified form of
 //! Waechter-Biegler) on the pair (l1 constraint violation, objective), with an Armijo
 //! condition on the objective when the step is an "f-type" step; it does not suffer the
 //! Maratos effect of an l1 merit near the solution. f-type steps need a small current
 //! violation (`<= 1e-4 max(1, theta_0)`, Waechter-Biegler's switching condition); no trial
-//! point may exceed `1e4 max(1, theta_0)` (IPOPT's value; 10 was tried and lost two grid
-//! cases). When the linearised constraints are inconsistent the elastic QP (Sl1QP: slacks on
+//! point may exceed `1e4 max(1, theta_0)` (IPOPT's value). When the linearised constraints are inconsistent the elastic QP (Sl1QP: slacks on
 //! every row, penalised) gives the step. Feasibility first: when the QP's multipliers already
 //! meet the KKT tolerance at an infeasible iterate, a trial point must lower the violation
-//! (flat night cycles otherwise traded violation for objective until the iteration limit;
-//! `DYNSOAR_NO_FEAS_FIRST=1` for comparison).
+//! (without this rule flat night cycles trade violation for objective until the iteration
+//! limit; `DYNSOAR_NO_FEAS_FIRST=1` for comparison).
 //!
 //! Self-scaling (Oren-Luenberger): after each accepted step `s` (scaled) the secant
 //! `y = grad L(z + s) - grad L(z)`, both with that iteration's QP multipliers, gives the

@@ -10,7 +10,7 @@
 use super::constants::J_PER_WH;
 use serde::{Deserialize, Serialize};
 
-/// Mass-sizing constants of eqs. 18-19 (Table 1 plus NOTES.md's `m_sp0`).
+/// Mass-sizing constants of eqs. 18-19 (Table 1 plus docs/paper-notes.md's `m_sp0`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PowerSystem {
@@ -20,7 +20,8 @@ pub struct PowerSystem {
     pub xi_t: f64,
     /// Propulsion power-to-weight ratio `sigma_T`, W/kg.
     pub sigma_t_w_per_kg: f64,
-    /// Other mass of the solar power system `m_sp0`, kg (0.2 kg from Tables 3-6, NOTES.md).
+    /// Other mass of the solar power system `m_sp0`, kg (0.2 kg from Tables 3-6,
+    /// docs/paper-notes.md).
     pub m_sp0_kg: f64,
 }
 

@@ -842,10 +842,7 @@ mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
     use super::*;
 
-    const FIXTURE: &str = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../shared/fixtures/sun_spa.csv"
-    );
+    const FIXTURE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/sun_spa.csv");
 
     /// Angle difference `a - b`, deg, wrapped to (-180, 180].
     fn wrap_diff_deg(a: f64, b: f64) -> f64 {
@@ -857,7 +854,7 @@ mod tests {
         }
     }
 
-    /// Every row of the shared fixture within 0.05 deg (elevation, azimuth) and 1 %
+    /// Every row of the fixture `tests/data/sun_spa.csv` within 0.05 deg (elevation, azimuth) and 1 %
     /// (irradiance). The fixture's irradiance appears to use Spencer's (1971) Fourier series
     /// for `(R0/R)^2` (e.g. 1414.24 W/m^2 on 2026-01-13), which differs from
     /// `1367 / R^2` with the SPA `R` by up to about 0.1 %.

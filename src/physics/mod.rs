@@ -8,13 +8,14 @@
 //!   left of downwind (seen from above), `h` up; right-handed. The heading `psi` is measured
 //!   from `+y` toward `+x`, so the ground velocity is
 //!   `(V cos(gamma) sin(psi) + V_w, V cos(gamma) cos(psi), V sin(gamma))`.
-//!   For the paper's case (wind from the north) `x` = south, `y` = east (NOTES.md).
+//!   For the paper's case (wind from the north) `x` = south, `y` = east (docs/paper-notes.md).
 //! - **ENU**: east, north, up at the aircraft; sun vectors from the ephemeris are given here.
 //! - **NED**: north, east, down, used on the MAVLink side only.
 //!
 //! # References
-//! `[paper]` "Energy acquisition of a small solar UAV using dynamic soaring"
-//! (`shared/paper/000_061b4c707239f399.txt`), equation numbers as printed there.
+//! `[paper]` "Energy acquisition of a small solar UAV using dynamic soaring"; equation, table
+//! and section numbers as printed there. `docs/paper-notes.md` lists what the paper leaves
+//! open or gets wrong and what dynsoar does about each point.
 
 pub mod aero;
 pub mod attitude;

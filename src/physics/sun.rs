@@ -2,8 +2,8 @@
 //! used by the solar-power model.
 //!
 //! Eq. 3 takes the azimuth from an arcsine, which cannot tell morning from afternoon, and its
-//! hour angle `omega_s = pi - pi t / 12` is positive in the morning (NOTES.md). Here the sun
-//! vector is computed directly from declination, latitude and the standard hour angle
+//! hour angle `omega_s = pi - pi t / 12` is positive in the morning (docs/paper-notes.md).
+//! Here the sun vector is computed directly from declination, latitude and the standard hour angle
 //! `H = pi (t - 12) / 12` (negative in the morning), which puts the morning sun in the east;
 //! the elevation is exactly eq. 3's `beta_s` (`cos H = cos omega_s`).
 

@@ -4,8 +4,8 @@
 //! and its gradient `dV_w/dh` (1/s) that drives dynamic soaring (eqs. 13, 14, 20).
 //!
 //! # Behaviour near the ground
-//! `dV_w/dh` of the power law grows without bound as `h -> 0` (NOTES.md). Below the floor
-//! height `h_floor_m` each profile is continued by the quadratic `a h + c h^2` that matches
+//! `dV_w/dh` of the power law grows without bound as `h -> 0` (docs/paper-notes.md). Below
+//! the floor height `h_floor_m` each profile is continued by the quadratic `a h + c h^2` that matches
 //! the profile's value and gradient at the floor (C1), and at or below `h = 0` the speed is 0
 //! with the finite gradient `a`. No NaN or infinity for any finite `h`.
 
@@ -123,8 +123,8 @@ impl WindField {
     /// Default floor height for the near-ground continuation, m. Below the smallest clearance
     /// `h_min` the optimiser is used with (0.5 m in the robustness grid): the continuation is
     /// only C1, and a jump of `d2V_w/dh2` right at the clearance, where an optimal cycle's
-    /// lowest point rests, made the SQP zigzag (session 4: with a 0.5 m floor, 4 of the
-    /// grid's 200 conditions at `M = 40` hit the iteration limit, all with `h_min = 0.5 m`).
+    /// lowest point rests, makes the SQP zigzag (with the floor at 0.5 m, conditions with
+    /// `h_min = 0.5 m` end at the iteration limit).
     pub const DEFAULT_FLOOR_M: f64 = 0.25;
 
     /// A field from the north (the paper's case) with the default floor.

@@ -13,7 +13,7 @@
 //!   ZYX roll/pitch/yaw).
 //! - [`wind_ned_from_wind_msg`]: the `WIND` (#168) FROM convention as a NED vector.
 //!
-//! Wire facts with sources: `shared/MAVLINK.md`.
+//! The wire conventions, with their sources: `docs/mavlink.md`.
 
 use mavlink::dialects::ardupilotmega::{
     MavCmd, MavMessage, MavParamType, MavResult, MavSeverity, COMMAND_ACK_DATA, PARAM_VALUE_DATA,

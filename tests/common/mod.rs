@@ -14,9 +14,15 @@ pub fn assert_close(expected: f64, actual: f64, rel: f64, abs: f64, label: &str)
     );
 }
 
-/// `shared/fixtures/` beside the repository.
+/// The repository's `tests/data/`, found from the crate being tested (the root package or
+/// `sitl/`, which includes this module).
 pub fn fixtures_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/fixtures")
+    let manifest = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    manifest
+        .ancestors()
+        .map(|d| d.join("tests/data"))
+        .find(|d| d.join("sun_spa.csv").is_file())
+        .unwrap_or_else(|| manifest.join("tests/data"))
 }
 
 /// Load a JSON fixture.
