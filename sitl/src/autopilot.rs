@@ -180,6 +180,15 @@ impl Autopilot {
         self.mode = mode;
     }
 
+    /// The bank limit: `roll_limit_deg` (`ROLL_LIMIT_DEG`) within the aircraft's
+    /// `bank_max_deg`, rad.
+    pub fn roll_limit_rad(&self, plant: &Plant) -> f64 {
+        self.cfg
+            .roll_limit_deg
+            .to_radians()
+            .min(plant.model.aircraft.bank_max_rad)
+    }
+
     /// Set the guided loiter point (DO_REPOSITION).
     pub fn set_guided_point(&mut self, c: Circle) {
         self.guided = c;
@@ -248,6 +257,7 @@ impl Autopilot {
         let x = &plant.state;
         let g = plant.model.g_mps2;
         let m = ac.mass_kg;
+        let roll_limit = self.roll_limit_rad(plant);
         let throttle_max = if self.armed {
             self.cfg.throttle_max
         } else {
@@ -261,7 +271,7 @@ impl Autopilot {
             }
             PlaneMode::Circle => (x.v_mps * x.v_mps / (g * self.cfg.loiter_radius_m))
                 .atan()
-                .min(ac.bank_max_rad),
+                .min(roll_limit),
             _ => 0.0,
         };
         let h_d = match self.mode {
@@ -317,7 +327,7 @@ impl Autopilot {
         let pmin = self.cfg.pitch_min_deg.to_radians();
         let pmax = self.cfg.pitch_max_deg.to_radians();
         let out = Actuation {
-            roll_rad: roll.clamp(-ac.bank_max_rad, ac.bank_max_rad),
+            roll_rad: roll.clamp(-roll_limit, roll_limit),
             pitch_rad: pitch.clamp(pmin, pmax),
             throttle: throttle.clamp(0.0, 1.0),
         };
@@ -327,7 +337,6 @@ impl Autopilot {
 
     /// Bank for the circle (see the module doc).
     fn circle_bank(&self, plant: &Plant) -> f64 {
-        let ac = &plant.model.aircraft;
         let g = plant.model.g_mps2;
         let [n, e] = plant.north_east_m();
         let c = &self.circle;
@@ -344,6 +353,7 @@ impl Autopilot {
         let chi = v[1].atan2(v[0]);
         let near = (1.0 - ((d - r).abs() / r)).clamp(0.0, 1.0);
         let a = s * near * vg * vg / d.max(r * 0.5) + K_CHI * vg * wrap_pi(chi_d - chi);
-        (a / g).atan().clamp(-ac.bank_max_rad, ac.bank_max_rad)
+        let lim = self.roll_limit_rad(plant);
+        (a / g).atan().clamp(-lim, lim)
     }
 }

@@ -1,25 +1,19 @@
 //! `dynsoar-sitl`: the library's solar glider (eq. 7 dynamics, eq. 1 wind shear, NREL SPA
 //! sun, eqs. 22-25 panels, eq. 8 battery) behind a minimal ArduPlane-like autopilot that
-//! speaks MAVLink 2 over UDP (sysid 1, compid 1).
+//! speaks MAVLink 2 over UDP (sysid 1, compid 1). The simulation itself is the
+//! `dynsoar_sitl` library; this is its command line.
 //!
 //! ```text
 //! dynsoar-sitl --scenario params/sitl/paper_dusk.toml --speedup 10 --tlog run.tlog
+//! dynsoar-sitl --scenario params/sitl/paper_dusk.toml --mode GUIDED
 //! dynsoar-sitl bench
+//! dynsoar-sitl bench scenarios
 //! ```
-//!
-//! Modules: [`plant`] (physics), [`autopilot`] (modes, guided overrides, navigation),
-//! [`vehicle`] (the MAVLink side: streams, commands, parameters, routing, tlog),
-//! [`link`] (UDP endpoints and fault injection).
-
-mod autopilot;
-mod link;
-mod plant;
-mod vehicle;
 
 use anyhow::{anyhow, Context, Result};
 use clap::{Args, Parser, Subcommand};
-use dynsoar::config::scenario::{self, LinkFaultFile, ScenarioFile};
-use dynsoar::runtime::tlog::TlogWriter;
+use dynsoar::config::scenario::WindMessage;
+use dynsoar_sitl::{build, plant, runner, summary, BuildOptions, Setup};
 use mavlink::dialects::ardupilotmega::MavSeverity;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -37,7 +31,11 @@ the NREL SPA sun at the simulated UTC time, solar panels and battery) behind a m
 behaves on the wire like ArduPlane (sysid 1, compid 1, MAVLink 2): HEARTBEAT, streams, GUIDED with \
 SET_ATTITUDE_TARGET, the guided loiter, parameters SIM_* and GUID_TIMEOUT.\n\n\
 Connect a ground station to the default udpout:127.0.0.1:14550 (MAVProxy: --master=udpin:127.0.0.1:14550, \
-QGroundControl: automatic) and a companion to udpin:127.0.0.1:14555 (the companion uses udpout:127.0.0.1:14555).",
+QGroundControl: automatic) and a companion to udpin:127.0.0.1:14555 (the companion uses udpout:127.0.0.1:14555).\n\n\
+GUIDED without a ground station: `--mode GUIDED` starts in GUIDED, `--guided-after 30` switches to GUIDED after \
+30 simulated seconds (the scenario's [autopilot] mode and guided_after_s do the same). With a ground station: \
+MAVProxy `mode GUIDED`, or pymavlink `m.set_mode('GUIDED')`.\n\n\
+`dynsoar-sitl bench scenarios` flies every params/sitl scenario with the companion and prints a markdown table.",
     args_conflicts_with_subcommands = true
 )]
 struct Cli {
@@ -49,7 +47,8 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Cmd {
-    /// Measure the plant's real-time factor with and without MAVLink traffic.
+    /// Measure the plant's real-time factor with and without MAVLink traffic
+    /// (`bench scenarios`: fly the scenarios with the companion and print their table).
     Bench(BenchArgs),
 }
 
@@ -83,9 +82,19 @@ struct RunArgs {
     /// Override the scenario's [sim] seed.
     #[arg(long)]
     seed: Option<u64>,
-    /// Override the starting mode (e.g. GUIDED).
+    /// Start in this ArduPlane mode instead of the scenario's `[autopilot] mode`: GUIDED
+    /// lets a companion steer at once, without a ground station (MANUAL, CIRCLE, STABILIZE,
+    /// FBWA, FBWB, CRUISE, AUTO, RTL, LOITER, GUIDED).
     #[arg(long)]
     mode: Option<String>,
+    /// Switch to GUIDED after this many simulated seconds, as a ground station would
+    /// (instead of the scenario's `[autopilot] guided_after_s`).
+    #[arg(long, value_name = "SECONDS")]
+    guided_after: Option<f64>,
+    /// What WIND reports instead of the scenario's `[sensors] wind`: `exact` (the wind at the
+    /// aircraft) or `ekf` (a lagged estimate that ignores height, lag `[sensors] wind_lag_s`).
+    #[arg(long, value_name = "exact|ekf")]
+    wind_message: Option<WindMessage>,
     /// Print nothing but the summary.
     #[arg(long)]
     quiet: bool,
@@ -175,149 +184,44 @@ impl History {
     }
 }
 
-/// Largest wall-clock lag behind the `--speedup` schedule that is caught up by running
-/// steps back to back; beyond it the schedule slips (reported as `wall_slip_s`).
-const MAX_LAG: Duration = Duration::from_millis(5);
-
 /// Options of the benchmark.
 #[derive(Args, Debug, Clone)]
 struct BenchArgs {
-    /// Scenario file.
-    #[arg(long, default_value = "params/sitl/paper_dusk.toml")]
-    scenario: PathBuf,
-    /// Simulated seconds per measurement.
-    #[arg(long, default_value_t = 600.0)]
-    seconds: f64,
+    /// `scenarios`: fly scenarios with the companion (default: every params/sitl file) and
+    /// print the markdown table; nothing: the real-time factor.
+    what: Option<String>,
+    /// Scenario file (repeatable for `bench scenarios`).
+    #[arg(long)]
+    scenario: Vec<PathBuf>,
+    /// Simulated seconds per measurement (`bench scenarios`: per flight; default 600 for the
+    /// real-time factor, 420 for scenarios).
+    #[arg(long)]
+    seconds: Option<f64>,
+    /// `bench scenarios`: simulated seconds per wall second.
+    #[arg(long, default_value_t = 8.0)]
+    speedup: f64,
+    /// `bench scenarios`: also write the table to this file.
+    #[arg(long)]
+    markdown: Option<PathBuf>,
+    /// `bench scenarios`: write the companion tlogs here.
+    #[arg(long)]
+    tlog_dir: Option<PathBuf>,
 }
 
 fn main() {
     let cli = Cli::parse();
     let r = match cli.cmd {
-        Some(Cmd::Bench(b)) => bench(&b),
+        Some(Cmd::Bench(b)) => match b.what.as_deref() {
+            None => bench(&b),
+            Some("scenarios") => bench_scenarios(&b),
+            Some(w) => Err(anyhow!("unknown bench `{w}` (scenarios, or nothing)")),
+        },
         None => run(&cli.run),
     };
     if let Err(e) = r {
         eprintln!("dynsoar-sitl: error: {e:#}");
         std::process::exit(2);
     }
-}
-
-/// Find the scenario: as given, else under the repository's `params/` (so the defaults work
-/// from any directory).
-fn resolve_scenario(p: &Path) -> PathBuf {
-    if p.exists() {
-        return p.to_path_buf();
-    }
-    let repo = dynsoar::config::repo_params_dir();
-    let rel = p.strip_prefix("params").unwrap_or(p);
-    let alt = repo.join(rel);
-    if alt.exists() {
-        alt
-    } else {
-        p.to_path_buf()
-    }
-}
-
-/// Everything built from a scenario.
-struct Setup {
-    sc: ScenarioFile,
-    sitl: vehicle::Sitl,
-}
-
-fn build(
-    path: &Path,
-    endpoint_specs: &[String],
-    fault_specs: &[String],
-    seed: Option<u64>,
-    mode: Option<&str>,
-    tlog: Option<&Path>,
-) -> Result<Setup> {
-    let path = resolve_scenario(path);
-    let mut sc = scenario::load(&path).map_err(|e| anyhow!("{e}"))?;
-    if let Some(m) = mode {
-        if dynsoar::runtime::mav::PlaneMode::from_name(m).is_none() {
-            return Err(anyhow!("--mode `{m}` is not an ArduPlane mode name"));
-        }
-        sc.autopilot.mode = m.to_string();
-    }
-    let af = sc.load_aircraft(&path).map_err(|e| anyhow!("{e}"))?;
-    let seed = seed.unwrap_or(sc.sim.seed);
-    let plant = plant::Plant::new(&sc, &af.aircraft(), af.power_system.battery_wh, seed);
-    let ap = autopilot::Autopilot::new(&sc.autopilot, &plant);
-    let mut endpoints = Vec::new();
-    for spec in endpoint_specs {
-        endpoints.push(link::Endpoint::open(spec).map_err(|e| anyhow!(e))?);
-    }
-    let mut faults: Vec<LinkFaultFile> = sc.link.clone();
-    for f in fault_specs {
-        let lf = link::parse_fault_spec(f).map_err(|e| anyhow!(e))?;
-        faults.retain(|x| x.endpoint != lf.endpoint);
-        faults.push(lf);
-    }
-    for f in &faults {
-        let n = endpoints.len();
-        let ep = endpoints.get_mut(f.endpoint).ok_or_else(|| {
-            anyhow!(
-                "fault injection names endpoint {} but there are only {n} endpoints",
-                f.endpoint
-            )
-        })?;
-        ep.set_faults(link::Faults::from_file(f), f.seed ^ seed.rotate_left(7));
-    }
-    let tlog = match tlog {
-        Some(p) => {
-            Some(TlogWriter::create(p).with_context(|| format!("creating tlog {}", p.display()))?)
-        }
-        None => None,
-    };
-    let sitl = vehicle::Sitl::new(plant, ap, endpoints, tlog);
-    Ok(Setup { sc, sitl })
-}
-
-/// The end-of-run summary.
-fn summary(s: &vehicle::Sitl, sc: &ScenarioFile, wall_s: f64) -> serde_json::Value {
-    let p = &s.plant;
-    let links: Vec<serde_json::Value> = s
-        .endpoints
-        .iter()
-        .map(|e| {
-            serde_json::json!({
-                "spec": e.spec,
-                "local_addr": e.local_addr().map(|a| a.to_string()),
-                "stats": e.stats,
-            })
-        })
-        .collect();
-    serde_json::json!({
-        "scenario": sc.name,
-        "sim_time_s": p.t_s,
-        "wall_time_s": wall_s,
-        "real_time_factor": if wall_s > 0.0 { p.t_s / wall_s } else { 0.0 },
-        "mode": s.ap.mode.name(),
-        "armed": s.ap.armed,
-        "final": {
-            "v_mps": p.state.v_mps,
-            "h_m": p.state.h_m,
-            "gamma_deg": p.state.gamma_rad.to_degrees(),
-            "roll_deg": p.roll_rad.to_degrees(),
-            "north_east_m": p.north_east_m(),
-        },
-        "energy": {
-            "battery_start_j": p.battery_start_j,
-            "battery_end_j": p.battery.energy_j,
-            "battery_capacity_j": p.battery.capacity_j,
-            "battery_spilled_j": p.battery.spilled_j,
-            "mechanical_start_j": p.mech_start_j,
-            "mechanical_end_j": p.mechanical_energy_j(),
-            "integrals": p.totals,
-        },
-        "ground_contact": p.ground,
-        "input": s.counters,
-        "autopilot": s.ap.counters,
-        "frames_sent": s.frames_sent,
-        "statustexts": s.statustexts,
-        "links": links,
-    })
 }
 
 /// Ctrl-C / SIGTERM flag, set from a small tokio runtime on its own thread.
@@ -372,11 +276,15 @@ fn run(a: &RunArgs) -> Result<()> {
     };
     let Setup { sc, mut sitl } = build(
         &a.scenario,
-        &specs,
-        &a.faults,
-        a.seed,
-        a.mode.as_deref(),
-        a.tlog.as_deref(),
+        &BuildOptions {
+            endpoints: specs,
+            faults: a.faults.clone(),
+            seed: a.seed,
+            mode: a.mode.clone(),
+            guided_after_s: a.guided_after,
+            wind_message: a.wind_message,
+            tlog: a.tlog.clone(),
+        },
     )?;
     if !a.quiet {
         eprintln!(
@@ -409,7 +317,7 @@ fn run(a: &RunArgs) -> Result<()> {
     let steps_total = a.duration.map(|d| (d / dt).round() as u64);
     let mut steps: u64 = 0;
     let mut last_report = Instant::now();
-    let mut slipped = Duration::ZERO;
+    let mut pacer = runner::Pacer::new(a.speedup);
     let mut history = History::default();
     let mut next_sample_s = 0.0;
     loop {
@@ -421,26 +329,13 @@ fn run(a: &RunArgs) -> Result<()> {
                 break;
             }
         }
-        sitl.poll_inputs();
-        let cmd = sitl.ap.update(&sitl.plant);
-        sitl.plant.step(&cmd);
+        sitl.step();
         steps += 1;
-        sitl.after_step();
         if a.plot.is_some() && sitl.plant.t_s >= next_sample_s {
             next_sample_s += 0.5;
             history.push(&sitl.plant);
         }
-        if a.speedup > 0.0 {
-            let due = Duration::from_secs_f64(sitl.plant.t_s / a.speedup) + slipped;
-            let el = wall0.elapsed();
-            if due > el {
-                std::thread::sleep((due - el).min(Duration::from_millis(20)));
-            } else if el - due > MAX_LAG {
-                // Fell behind (the machine was busy): slip the schedule instead of running
-                // the backlog flat out, which would starve a companion of reaction time.
-                slipped += el - due - MAX_LAG;
-            }
-        }
+        pacer.pace(sitl.plant.t_s);
         if !a.quiet && last_report.elapsed() > Duration::from_secs(10) {
             last_report = Instant::now();
             let p = &sitl.plant;
@@ -468,7 +363,7 @@ fn run(a: &RunArgs) -> Result<()> {
         }
     }
     let mut s = summary(&sitl, &sc, wall0.elapsed().as_secs_f64());
-    s["wall_slip_s"] = serde_json::json!(slipped.as_secs_f64());
+    s["wall_slip_s"] = serde_json::json!(pacer.slipped().as_secs_f64());
     let text = serde_json::to_string_pretty(&s)?;
     if let Some(p) = &a.summary_json {
         std::fs::write(p, &text).with_context(|| format!("writing {}", p.display()))?;
@@ -480,9 +375,21 @@ fn run(a: &RunArgs) -> Result<()> {
 /// Real-time factor of the plant alone, and with the full MAVLink output (default streams to
 /// a loopback endpoint, a tlog, and a stream of SET_ATTITUDE_TARGET frames fed back in).
 fn bench(b: &BenchArgs) -> Result<()> {
-    let n = (b.seconds * 100.0).round().max(1.0) as u64;
+    let seconds = b.seconds.unwrap_or(600.0);
+    let scenario = b
+        .scenario
+        .first()
+        .cloned()
+        .unwrap_or_else(|| PathBuf::from("params/sitl/paper_dusk.toml"));
+    let n = (seconds * 100.0).round().max(1.0) as u64;
     // 1. Plant + autopilot only.
-    let Setup { mut sitl, .. } = build(&b.scenario, &[], &[], None, Some("LOITER"), None)?;
+    let Setup { mut sitl, .. } = build(
+        &scenario,
+        &BuildOptions {
+            mode: Some("LOITER".into()),
+            ..BuildOptions::default()
+        },
+    )?;
     let t0 = Instant::now();
     for _ in 0..n {
         let cmd = sitl.ap.update(&sitl.plant);
@@ -499,15 +406,16 @@ fn bench(b: &BenchArgs) -> Result<()> {
     let tlog_path =
         std::env::temp_dir().join(format!("dynsoar-sitl-bench-{}.tlog", std::process::id()));
     let Setup { mut sitl, .. } = build(
-        &b.scenario,
-        &[
-            format!("udpout:{sink_addr}"),
-            "udpin:127.0.0.1:0".to_string(),
-        ],
-        &[],
-        None,
-        Some("GUIDED"),
-        Some(&tlog_path),
+        &scenario,
+        &BuildOptions {
+            endpoints: vec![
+                format!("udpout:{sink_addr}"),
+                "udpin:127.0.0.1:0".to_string(),
+            ],
+            mode: Some("GUIDED".into()),
+            tlog: Some(tlog_path.clone()),
+            ..BuildOptions::default()
+        },
     )?;
     let comp_addr = sitl.endpoints[1]
         .local_addr()
@@ -545,10 +453,7 @@ fn bench(b: &BenchArgs) -> Result<()> {
             seq = seq.wrapping_add(1);
             let _ = comp.send_to(&f, comp_addr);
         }
-        sitl.poll_inputs();
-        let cmd = sitl.ap.update(&sitl.plant);
-        sitl.plant.step(&cmd);
-        sitl.after_step();
+        sitl.step();
         while sink.recv_from(&mut buf).is_ok() {}
         while comp.recv_from(&mut buf).is_ok() {}
     }
@@ -562,7 +467,7 @@ fn bench(b: &BenchArgs) -> Result<()> {
     let rtf_mav = sim_mav / wall_mav.max(1e-9);
     println!(
         "dynsoar-sitl bench ({} simulated s per run, 100 Hz physics)",
-        b.seconds
+        seconds
     );
     println!(
         "  plant + autopilot only : {:>10.0} x real time ({:.3} s wall, {:.2} us per step)",
@@ -577,12 +482,46 @@ fn bench(b: &BenchArgs) -> Result<()> {
     println!(
         "{}",
         serde_json::json!({
-            "sim_s": b.seconds,
+            "sim_s": seconds,
             "rtf_plant": rtf_plain,
             "rtf_mavlink": rtf_mav,
             "frames_out": frames,
             "frames_in": received,
         })
     );
+    Ok(())
+}
+
+/// `dynsoar-sitl bench scenarios`: fly each scenario with the companion and in the
+/// autopilot's loiter, print the markdown table (and the reports as JSON lines).
+fn bench_scenarios(b: &BenchArgs) -> Result<()> {
+    let paths = if b.scenario.is_empty() {
+        runner::shipped_scenarios()?
+    } else {
+        b.scenario.clone()
+    };
+    let o = runner::FlightOptions {
+        duration_s: b.seconds.unwrap_or(420.0),
+        speedup: b.speedup,
+        tlog_dir: b.tlog_dir.clone(),
+        ..runner::FlightOptions::default()
+    };
+    let mut reports = Vec::new();
+    for p in &paths {
+        eprintln!(
+            "dynsoar-sitl bench scenarios: flying {} ({} s at {}x)",
+            p.display(),
+            o.duration_s,
+            o.speedup
+        );
+        let r = runner::fly_scenario(p, &o).with_context(|| format!("flying {}", p.display()))?;
+        println!("{}", serde_json::to_string(&r)?);
+        reports.push(r);
+    }
+    let table = runner::markdown(&reports);
+    println!("\n{table}");
+    if let Some(m) = &b.markdown {
+        std::fs::write(m, &table).with_context(|| format!("writing {}", m.display()))?;
+    }
     Ok(())
 }

@@ -13,7 +13,8 @@
 //!
 //! # Attitude to controls
 //! The autopilot's roll and pitch follow their commands with a first-order lag (time
-//! constant from the scenario). The point-mass controls are then `mu = roll`,
+//! constant from the scenario), each step's change limited by the scenario's roll and pitch
+//! rate limits. The point-mass controls are then `mu = roll`,
 //! `C_L = a (alpha - alpha_0)` with `alpha` from
 //! `sin(theta) = sin(gamma) cos(alpha) + cos(gamma) cos(mu) sin(alpha)`
 //! ([`cl_from_attitude`]), clamped to `[cl_min, C_Lmax]`, and `T = throttle T_max`.
@@ -55,6 +56,15 @@ mod rand_distr_normal {
         let u1: f64 = rng.gen_range(f64::MIN_POSITIVE..1.0);
         let u2: f64 = rng.gen::<f64>();
         (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    }
+}
+
+/// A rate limit in deg/s as rad/s; 0 (or anything not positive) means none.
+fn rate_limit_rps(dps: f64) -> f64 {
+    if dps > 0.0 {
+        dps.to_radians()
+    } else {
+        f64::INFINITY
     }
 }
 
@@ -170,6 +180,10 @@ pub struct Plant {
     pub attenuation: f64,
     /// Attitude time constant, s.
     pub tau_s: f64,
+    /// Largest roll rate, rad/s (infinite = no limit).
+    pub roll_rate_max_rps: f64,
+    /// Largest pitch rate, rad/s (infinite = no limit).
+    pub pitch_rate_max_rps: f64,
     /// Lowest `C_L` the attitude produces.
     pub cl_min: f64,
     /// Gusts (sigma 0 = none).
@@ -234,6 +248,8 @@ impl Plant {
             home_alt_m: sc.home.alt_msl_m,
             attenuation: sc.solar.attenuation,
             tau_s: sc.autopilot.attitude_tau_s,
+            roll_rate_max_rps: rate_limit_rps(sc.autopilot.roll_rate_max_dps),
+            pitch_rate_max_rps: rate_limit_rps(sc.autopilot.pitch_rate_max_dps),
             cl_min: sc.autopilot.cl_min,
             gust: Gust {
                 sigma_mps: sigma,
@@ -297,7 +313,12 @@ impl Plant {
 
     /// Latitude and longitude, deg (flat earth around home).
     pub fn lat_lon_deg(&self) -> (f64, f64) {
-        let [n, e] = self.north_east_m();
+        self.lat_lon_at(self.north_east_m())
+    }
+
+    /// Latitude and longitude of a point north/east of home, deg (flat earth).
+    pub fn lat_lon_at(&self, north_east_m: [f64; 2]) -> (f64, f64) {
+        let [n, e] = north_east_m;
         let lat = self.home_lat_deg + (n / EARTH_RADIUS_M).to_degrees();
         let lon = self.home_lon_deg
             + (e / (EARTH_RADIUS_M * self.home_lat_deg.to_radians().cos())).to_degrees();
@@ -398,8 +419,10 @@ impl Plant {
         };
         let roll0 = self.roll_rad;
         let pitch0 = self.pitch_rad;
-        self.roll_rad += (roll_cmd - self.roll_rad) * k;
-        self.pitch_rad += (pitch_cmd - self.pitch_rad) * k;
+        let dr = self.roll_rate_max_rps * dt;
+        let dp = self.pitch_rate_max_rps * dt;
+        self.roll_rad += ((roll_cmd - self.roll_rad) * k).clamp(-dr, dr);
+        self.pitch_rad += ((pitch_cmd - self.pitch_rad) * k).clamp(-dp, dp);
         let mut throttle = if cmd.throttle.is_finite() {
             cmd.throttle.clamp(0.0, 1.0)
         } else {

@@ -2,7 +2,15 @@
 //! MAVLink 2), routing between endpoints, the parameter table and the tlog.
 //!
 //! Stream rates and `GUID_TIMEOUT` are in simulated time: at `--speedup 100` a 10 Hz stream
-//! is 1000 messages per wall second.
+//! is 1000 messages per wall second. What the messages report comes from [`Sensors`] (noise,
+//! baro drift, the wind estimate, the rangefinder); the plant's truth is only in the summary.
+//!
+//! # Parameters
+//! `GUID_TIMEOUT`, `SIM_WIND_*` (the simulated wind) and ArduPlane's limits as a companion
+//! reads them: `ROLL_LIMIT_DEG`, `PTCH_LIM_MAX_DEG`, `PTCH_LIM_MIN_DEG`, `AIRSPEED_MIN`,
+//! `AIRSPEED_CRUISE` (m/s) and `THR_MAX` (%), from the scenario's `[autopilot]` table
+//! (ArduPlane's defaults 65, 25, -20, 10; the scenario's cruise speed and throttle limit).
+//! Setting a limit changes what the autopilot enforces.
 
 // Ground stations still send the deprecated SET_MODE message and
 // MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES; ArduPlane answers them, so must we.
@@ -11,6 +19,7 @@
 use crate::autopilot::{Autopilot, Circle};
 use crate::link::Endpoint;
 use crate::plant::Plant;
+use crate::sensors::Sensors;
 use dynsoar::physics::frames::wrap_pi;
 use dynsoar::physics::wind::{WindField, WindProfile};
 use dynsoar::runtime::mav::{
@@ -20,7 +29,8 @@ use dynsoar::runtime::mav::{
 };
 use dynsoar::runtime::tlog::TlogWriter;
 use mavlink::dialects::ardupilotmega::{
-    AttitudeTargetTypemask, GpsFixType, MavAutopilot, MavBatteryFunction, MavBatteryType, MavCmd,
+    AttitudeTargetTypemask, GpsFixType, MavDistanceSensor, MavSensorOrientation,
+    DISTANCE_SENSOR_DATA, MavAutopilot, MavBatteryFunction, MavBatteryType, MavCmd,
     MavFrame, MavModeFlag, MavProtocolCapability, MavResult, MavSeverity, MavState,
     MavSysStatusSensor, MavType, ATTITUDE_DATA, AUTOPILOT_VERSION_DATA, BATTERY_STATUS_DATA,
     GLOBAL_POSITION_INT_DATA, GPS_RAW_INT_DATA, HEARTBEAT_DATA, HOME_POSITION_DATA,
@@ -52,6 +62,8 @@ pub mod ids {
     pub const AUTOPILOT_VERSION: u32 = 148;
     /// WIND (ardupilotmega).
     pub const WIND: u32 = 168;
+    /// DISTANCE_SENSOR (with a rangefinder only).
+    pub const DISTANCE_SENSOR: u32 = 132;
     /// HOME_POSITION (on request).
     pub const HOME_POSITION: u32 = 242;
 }
@@ -82,7 +94,8 @@ pub const DEFAULT_STREAMS: [(u32, f64); 9] = [
 ];
 
 /// Messages that REQUEST_MESSAGE can produce.
-const REQUESTABLE: [u32; 11] = [
+const REQUESTABLE: [u32; 12] = [
+    ids::DISTANCE_SENSOR,
     ids::HEARTBEAT,
     ids::SYS_STATUS,
     ids::SYSTEM_TIME,
@@ -109,10 +122,13 @@ pub struct Streams {
 }
 
 impl Streams {
-    fn defaults() -> Streams {
+    fn defaults(sensors: &Sensors) -> Streams {
         let mut table = BTreeMap::new();
         for (id, iv) in DEFAULT_STREAMS {
             table.insert(id, (iv, 0.0));
+        }
+        if let Some(r) = &sensors.cfg.rangefinder {
+            table.insert(ids::DISTANCE_SENSOR, (r.interval_s, 0.0));
         }
         Streams { table }
     }
@@ -149,7 +165,7 @@ struct ParamDef {
     max: f64,
 }
 
-const PARAMS: [ParamDef; 6] = [
+const PARAMS: [ParamDef; 12] = [
     ParamDef {
         name: "GUID_TIMEOUT",
         min: 0.1,
@@ -180,7 +196,48 @@ const PARAMS: [ParamDef; 6] = [
         min: 0.0,
         max: 10.0,
     },
+    ParamDef {
+        name: "ROLL_LIMIT_DEG",
+        min: 5.0,
+        max: 89.0,
+    },
+    ParamDef {
+        name: "PTCH_LIM_MAX_DEG",
+        min: 0.0,
+        max: 89.0,
+    },
+    ParamDef {
+        name: "PTCH_LIM_MIN_DEG",
+        min: -89.0,
+        max: 0.0,
+    },
+    ParamDef {
+        name: "AIRSPEED_MIN",
+        min: 1.0,
+        max: 100.0,
+    },
+    ParamDef {
+        name: "AIRSPEED_CRUISE",
+        min: 1.0,
+        max: 100.0,
+    },
+    ParamDef {
+        name: "THR_MAX",
+        min: 0.0,
+        max: 100.0,
+    },
 ];
+
+/// A MAVLink companion's message as the vehicle saw it pass (for the scenario runner).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Observed {
+    /// Simulated time, s.
+    pub t_s: f64,
+    /// NAMED_VALUE_FLOAT name.
+    pub name: String,
+    /// Value.
+    pub value: f64,
+}
 
 /// The whole SITL: plant, autopilot, endpoints, log.
 pub struct Sitl {
@@ -188,6 +245,17 @@ pub struct Sitl {
     pub plant: Plant,
     /// The autopilot.
     pub ap: Autopilot,
+    /// What the autopilot measures.
+    pub sensors: Sensors,
+    /// Lowest true height since the start, m.
+    pub min_h_m: f64,
+    /// NAMED_VALUE_FLOAT values other systems sent (a companion's `DS_*` telemetry), kept
+    /// only when [`Sitl::observe`] is set.
+    pub observed: Vec<Observed>,
+    /// Keep NAMED_VALUE_FLOAT values in [`Sitl::observed`].
+    pub observe: bool,
+    /// Whether the scenario's `guided_after_s` switch has happened.
+    guided_switch_done: bool,
     /// Endpoints in command-line order.
     pub endpoints: Vec<Endpoint>,
     /// Stream schedules, one per endpoint.
@@ -215,10 +283,14 @@ impl Sitl {
     pub fn new(
         plant: Plant,
         ap: Autopilot,
+        sensors: Sensors,
         endpoints: Vec<Endpoint>,
         tlog: Option<TlogWriter>,
     ) -> Sitl {
-        let streams = endpoints.iter().map(|_| Streams::defaults()).collect();
+        let streams = endpoints
+            .iter()
+            .map(|_| Streams::defaults(&sensors))
+            .collect();
         let n_endpoints = endpoints.len();
         let (wind_exp, wind_href) = match plant.model.wind.profile {
             WindProfile::PowerLaw {
@@ -228,9 +300,15 @@ impl Sitl {
             WindProfile::Calm => (0.25, 20.0),
         };
         let boot = plant.unix_s();
+        let min_h_m = plant.state.h_m;
         Sitl {
             plant,
             ap,
+            sensors,
+            min_h_m,
+            observed: Vec::new(),
+            observe: false,
+            guided_switch_done: false,
             endpoints,
             streams,
             tlog,
@@ -244,6 +322,28 @@ impl Sitl {
             wind_exp,
             wind_href,
         }
+    }
+
+    /// One physics step with everything around it: read the endpoints, the scheduled
+    /// switch to GUIDED, the autopilot, the plant, the sensors, then the streams.
+    pub fn step(&mut self) {
+        self.poll_inputs();
+        if let Some(t) = self.ap.cfg.guided_after_s {
+            if !self.guided_switch_done && self.plant.t_s + 1e-9 >= t {
+                self.guided_switch_done = true;
+                if self.ap.mode != PlaneMode::Guided {
+                    self.ap.enter_mode(PlaneMode::Guided, &self.plant);
+                    self.say(
+                        MavSeverity::MAV_SEVERITY_INFO,
+                        "dynsoar-sitl: switched to GUIDED (scheduled)",
+                    );
+                }
+            }
+        }
+        let cmd = self.ap.update(&self.plant);
+        self.plant.step(&cmd);
+        self.sensors.step(&self.plant);
+        self.after_step();
     }
 
     fn time_boot_ms(&self) -> u32 {
@@ -407,10 +507,12 @@ impl Sitl {
 
     fn build(&self, id: u32) -> Vec<Msg> {
         let p = &self.plant;
+        let sn = &self.sensors;
         let t_ms = self.time_boot_ms();
-        let (lat, lon) = p.lat_lon_deg();
-        let vned = p.velocity_ned_mps();
-        let yaw = p.yaw_rad();
+        let (lat, lon) = p.lat_lon_at(sn.gps_north_east_m(p));
+        let vned = sn.gps_velocity_ned_mps(p);
+        let [roll, pitch, yaw] = sn.attitude_rad(p);
+        let baro_h = sn.baro_h_m(p);
         match id {
             ids::HEARTBEAT => vec![self.heartbeat()],
             ids::SYS_STATUS => {
@@ -452,7 +554,7 @@ impl Sitl {
                     time_usec: self.sim_unix_us(),
                     lat: (lat * 1e7).round() as i32,
                     lon: (lon * 1e7).round() as i32,
-                    alt: ((p.home_alt_m + p.state.h_m) * 1000.0).round() as i32,
+                    alt: ((p.home_alt_m + sn.gps_h_m(p)) * 1000.0).round() as i32,
                     eph: 100,
                     epv: 150,
                     vel: (gs * 100.0).round().clamp(0.0, 65534.0) as u16,
@@ -463,9 +565,9 @@ impl Sitl {
             }
             ids::ATTITUDE => vec![Msg::ATTITUDE(ATTITUDE_DATA {
                 time_boot_ms: t_ms,
-                roll: p.roll_rad as f32,
-                pitch: p.pitch_rad as f32,
-                yaw: wrap_pi(yaw) as f32,
+                roll: roll as f32,
+                pitch: pitch as f32,
+                yaw: yaw as f32,
                 rollspeed: p.now.roll_rate as f32,
                 pitchspeed: p.now.pitch_rate as f32,
                 yawspeed: p.now.yaw_rate as f32,
@@ -474,8 +576,8 @@ impl Sitl {
                 time_boot_ms: t_ms,
                 lat: (lat * 1e7).round() as i32,
                 lon: (lon * 1e7).round() as i32,
-                alt: ((p.home_alt_m + p.state.h_m) * 1000.0).round() as i32,
-                relative_alt: (p.state.h_m * 1000.0).round() as i32,
+                alt: ((p.home_alt_m + baro_h) * 1000.0).round() as i32,
+                relative_alt: (baro_h * 1000.0).round() as i32,
                 vx: (vned[0] * 100.0).round().clamp(-32767.0, 32767.0) as i16,
                 vy: (vned[1] * 100.0).round().clamp(-32767.0, 32767.0) as i16,
                 vz: (vned[2] * 100.0).round().clamp(-32767.0, 32767.0) as i16,
@@ -486,9 +588,9 @@ impl Sitl {
             ids::VFR_HUD => {
                 let gs = (vned[0] * vned[0] + vned[1] * vned[1]).sqrt();
                 vec![Msg::VFR_HUD(VFR_HUD_DATA {
-                    airspeed: p.state.v_mps as f32,
+                    airspeed: sn.airspeed_mps(p) as f32,
                     groundspeed: gs as f32,
-                    alt: (p.home_alt_m + p.state.h_m) as f32,
+                    alt: (p.home_alt_m + baro_h) as f32,
                     climb: (-vned[2]) as f32,
                     heading: dynsoar::physics::frames::wrap_2pi(yaw).to_degrees().round() as i16
                         % 360,
@@ -496,11 +598,27 @@ impl Sitl {
                 })]
             }
             ids::BATTERY_STATUS => self.battery_msgs().to_vec(),
-            ids::WIND => vec![Msg::WIND(WIND_DATA {
-                direction: wrap_pi(p.model.wind.from_rad).to_degrees() as f32,
-                speed: p.wind_speed_mps() as f32,
-                speed_z: 0.0,
-            })],
+            ids::WIND => {
+                let (from_deg, speed) = sn.wind(p);
+                vec![Msg::WIND(WIND_DATA {
+                    direction: from_deg as f32,
+                    speed: speed as f32,
+                    speed_z: 0.0,
+                })]
+            }
+            ids::DISTANCE_SENSOR => match (sn.rangefinder_m(p), &sn.cfg.rangefinder) {
+                (Some(d), Some(r)) => vec![Msg::DISTANCE_SENSOR(DISTANCE_SENSOR_DATA {
+                    time_boot_ms: t_ms,
+                    min_distance: (r.min_range_m * 100.0).round() as u16,
+                    max_distance: (r.max_range_m * 100.0).round() as u16,
+                    current_distance: (d * 100.0).round().clamp(0.0, 65534.0) as u16,
+                    mavtype: MavDistanceSensor::MAV_DISTANCE_SENSOR_LASER,
+                    id: 0,
+                    orientation: MavSensorOrientation::MAV_SENSOR_ROTATION_PITCH_270,
+                    covariance: 255,
+                })],
+                _ => Vec::new(),
+            },
             ids::AUTOPILOT_VERSION => vec![Msg::AUTOPILOT_VERSION(AUTOPILOT_VERSION_DATA {
                 capabilities: MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2
                     | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
@@ -548,6 +666,7 @@ impl Sitl {
 
     /// Periodic work after each physics step: ground contact report, streams, queues.
     pub fn after_step(&mut self) {
+        self.min_h_m = self.min_h_m.min(self.plant.state.h_m);
         if let Some(gc) = self.plant.ground {
             if !self.ground_reported {
                 self.ground_reported = true;
@@ -599,6 +718,15 @@ impl Sitl {
                     return;
                 }
                 self.endpoints[from].seen.insert((sys, comp));
+                if self.observe {
+                    if let Msg::NAMED_VALUE_FLOAT(n) = msg.as_ref() {
+                        self.observed.push(Observed {
+                            t_s: self.plant.t_s,
+                            name: n.name.to_str().unwrap_or("").to_string(),
+                            value: f64::from(n.value),
+                        });
+                    }
+                }
                 let (local, fwd) = self.route(from, &msg);
                 for k in fwd {
                     self.counters.forwarded += 1;
@@ -690,7 +818,7 @@ impl Sitl {
                 if att.is_none() && thr.is_none() {
                     return;
                 }
-                let bank = self.plant.model.aircraft.bank_max_rad;
+                let bank = self.ap.roll_limit_rad(&self.plant);
                 self.ap.attitude_target(self.plant.t_s, att, thr, bank);
             }
             Msg::SET_MODE(d) => {
@@ -999,6 +1127,12 @@ impl Sitl {
             },
             "SIM_WIND_SPD" => w.profile.v_ref_mps(),
             "SIM_WIND_TURB" => self.plant.gust.sigma_mps,
+            "ROLL_LIMIT_DEG" => self.ap.cfg.roll_limit_deg,
+            "PTCH_LIM_MAX_DEG" => self.ap.cfg.pitch_max_deg,
+            "PTCH_LIM_MIN_DEG" => self.ap.cfg.pitch_min_deg,
+            "AIRSPEED_MIN" => self.ap.cfg.airspeed_min_mps,
+            "AIRSPEED_CRUISE" => self.ap.cfg.cruise_speed_mps,
+            "THR_MAX" => self.ap.cfg.throttle_max * 100.0,
             _ => f64::NAN,
         }
     }
@@ -1012,6 +1146,30 @@ impl Sitl {
             }
             "SIM_WIND_TURB" => {
                 self.plant.set_gust_sigma(v);
+                return;
+            }
+            "ROLL_LIMIT_DEG" => {
+                self.ap.cfg.roll_limit_deg = v;
+                return;
+            }
+            "PTCH_LIM_MAX_DEG" => {
+                self.ap.cfg.pitch_max_deg = v;
+                return;
+            }
+            "PTCH_LIM_MIN_DEG" => {
+                self.ap.cfg.pitch_min_deg = v;
+                return;
+            }
+            "AIRSPEED_MIN" => {
+                self.ap.cfg.airspeed_min_mps = v;
+                return;
+            }
+            "AIRSPEED_CRUISE" => {
+                self.ap.cfg.cruise_speed_mps = v;
+                return;
+            }
+            "THR_MAX" => {
+                self.ap.cfg.throttle_max = v / 100.0;
                 return;
             }
             "SIM_WIND_DIR" => w.from_rad = v.to_radians(),

@@ -464,9 +464,9 @@ fn commands_streams_and_parameters() {
     }));
     let mut names = Vec::new();
     let end = Instant::now() + Duration::from_secs(2);
-    while names.len() < 6 && Instant::now() < end {
+    while names.len() < 12 && Instant::now() < end {
         if let Some(Msg::PARAM_VALUE(p)) = c.recv_until(end, |m| matches!(m, Msg::PARAM_VALUE(_))) {
-            assert_eq!(p.param_count, 6);
+            assert_eq!(p.param_count, 12);
             names.push(param_id_to_string(&p.param_id));
         }
     }
@@ -477,6 +477,12 @@ fn commands_streams_and_parameters() {
         "SIM_WIND_EXP",
         "SIM_WIND_TURB",
         "SIM_WIND_HREF",
+        "ROLL_LIMIT_DEG",
+        "PTCH_LIM_MAX_DEG",
+        "PTCH_LIM_MIN_DEG",
+        "AIRSPEED_MIN",
+        "AIRSPEED_CRUISE",
+        "THR_MAX",
     ] {
         assert!(names.iter().any(|x| x == n), "{n} missing from {names:?}");
     }

@@ -10,7 +10,8 @@
 //! | `[solar]` | `attenuation` (0..1 on the top-of-atmosphere irradiance) and an optional `panel_efficiency` override of `eta_sc eta_asc` (the "solar reading") |
 //! | `[initial]` | `v_mps`, `heading_deg` (true, of the air velocity), `gamma_deg`, `h_m`, `north_m`, `east_m` |
 //! | `[battery]` | `capacity_wh` (electrical; default the aircraft's `battery_wh`), `soc`, `v_empty_v`, `v_full_v`, `panel_v` (MPPT input voltage) |
-//! | `[autopilot]` | `mode`, `armed`, attitude time constant, pitch limits, `guid_timeout_s`, loiter radius/height/speed, throttle limits |
+//! | `[autopilot]` | `mode` (the mode at start), `guided_after_s` (switch to GUIDED then), `armed`, the attitude response (`attitude_tau_s`, `roll_rate_max_dps`, `pitch_rate_max_dps`), the limits (`roll_limit_deg`, `pitch_min_deg`, `pitch_max_deg`, `airspeed_min_mps`), `guid_timeout_s`, loiter radius/height/speed, throttle limits |
+//! | `[sensors]` | what the autopilot reports: `wind` (`exact` or `ekf`, the lagged estimate), `wind_lag_s`, baro drift and noise, GPS position/velocity noise, airspeed and attitude noise, `seed`; `[sensors.rangefinder]`: `max_range_m`, `min_range_m`, `sigma_m`, `interval_s` |
 //! | `[sim]` | `rate_hz` (fixed physics step), `seed` |
 //! | `[[link]]` | fault injection per endpoint (`endpoint` index as given on the command line): `loss`, `latency_ms`, `duplicate`, `corrupt`, `seed` |
 
@@ -48,6 +49,9 @@ pub struct ScenarioFile {
     /// Autopilot settings.
     #[serde(default)]
     pub autopilot: AutopilotFile,
+    /// What the autopilot measures and reports.
+    #[serde(default)]
+    pub sensors: SensorsFile,
     /// Simulation settings.
     #[serde(default)]
     pub sim: SimFile,
@@ -270,18 +274,39 @@ pub struct AutopilotFile {
     /// Mode at start (`GUIDED`, `LOITER`, `RTL`, `CIRCLE`, `AUTO`, `FBWA`, `MANUAL`, ...).
     #[serde(default = "default_mode")]
     pub mode: String,
+    /// Switch to GUIDED at this simulated time, s (as a ground station would; none = stay in
+    /// `mode` until a MAVLink client changes it). Range 0-1e6.
+    #[serde(default)]
+    pub guided_after_s: Option<f64>,
     /// Armed at start (the glider starts in the air).
     #[serde(default = "yes")]
     pub armed: bool,
     /// First-order time constant of the roll and pitch response, s. Range 0.01-5.
     #[serde(default = "default_tau")]
     pub attitude_tau_s: f64,
-    /// Lowest pitch the autopilot flies, deg. Range -89-0.
+    /// Largest roll rate of the attitude response, deg/s (0 = no limit). Range 0-1000.
+    #[serde(default = "default_roll_rate")]
+    pub roll_rate_max_dps: f64,
+    /// Largest pitch rate of the attitude response, deg/s (0 = no limit). Range 0-1000.
+    #[serde(default = "default_pitch_rate")]
+    pub pitch_rate_max_dps: f64,
+    /// Bank limit (`ROLL_LIMIT_DEG`; ArduPlane's default 65), deg; the aircraft's
+    /// `bank_max_deg` still applies. Range 5-89.
+    #[serde(default = "default_roll_limit")]
+    pub roll_limit_deg: f64,
+    /// Lowest pitch the autopilot flies (`PTCH_LIM_MIN_DEG`; ArduPlane's default -20), deg.
+    /// Range -89-0.
     #[serde(default = "default_pitch_min")]
     pub pitch_min_deg: f64,
-    /// Highest pitch the autopilot flies, deg. Range 0-89.
+    /// Highest pitch the autopilot flies (`PTCH_LIM_MAX_DEG`; ArduPlane's default 25), deg.
+    /// Range 0-89.
     #[serde(default = "default_pitch_max")]
     pub pitch_max_deg: f64,
+    /// `AIRSPEED_MIN` as reported to a companion (ArduPlane's default 10), m/s. The SITL's
+    /// navigation holds `cruise_speed_mps`; GUIDED attitude targets are not speed-limited.
+    /// Range 1-100.
+    #[serde(default = "default_airspeed_min")]
+    pub airspeed_min_mps: f64,
     /// Smallest lift coefficient the attitude can produce (negative lift allowed). Range -2-0.
     #[serde(default = "default_cl_min")]
     pub cl_min: f64,
@@ -313,10 +338,22 @@ fn default_tau() -> f64 {
     0.25
 }
 fn default_pitch_min() -> f64 {
-    -45.0
+    -20.0
 }
 fn default_pitch_max() -> f64 {
+    25.0
+}
+fn default_roll_limit() -> f64 {
+    65.0
+}
+fn default_roll_rate() -> f64 {
+    90.0
+}
+fn default_pitch_rate() -> f64 {
     45.0
+}
+fn default_airspeed_min() -> f64 {
+    10.0
 }
 fn default_cl_min() -> f64 {
     -0.5
@@ -338,10 +375,15 @@ impl Default for AutopilotFile {
     fn default() -> Self {
         AutopilotFile {
             mode: default_mode(),
+            guided_after_s: None,
             armed: true,
             attitude_tau_s: default_tau(),
+            roll_rate_max_dps: default_roll_rate(),
+            pitch_rate_max_dps: default_pitch_rate(),
+            roll_limit_deg: default_roll_limit(),
             pitch_min_deg: default_pitch_min(),
             pitch_max_deg: default_pitch_max(),
+            airspeed_min_mps: default_airspeed_min(),
             cl_min: default_cl_min(),
             guid_timeout_s: default_guid_timeout(),
             loiter_radius_m: default_radius(),
@@ -349,6 +391,215 @@ impl Default for AutopilotFile {
             cruise_speed_mps: default_cruise(),
             throttle_max: 1.0,
         }
+    }
+}
+
+/// What the WIND message reports.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WindMessage {
+    /// The wind at the aircraft's height, gust included (a perfect sensor).
+    #[default]
+    Exact,
+    /// An EKF-like estimate: one horizontal vector that follows the wind at the aircraft
+    /// with a first-order lag of `wind_lag_s`, whatever the height (ArduPlane's estimate
+    /// lags the truth by 10-20 s after a height change); `speed_z` 0.
+    Ekf,
+}
+
+impl std::str::FromStr for WindMessage {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.to_ascii_lowercase().as_str() {
+            "exact" => Ok(WindMessage::Exact),
+            "ekf" => Ok(WindMessage::Ekf),
+            _ => Err(format!("`{s}` is not a WIND source (exact or ekf)")),
+        }
+    }
+}
+
+/// `[sensors]`: what the autopilot measures. Every default is a perfect sensor, so a
+/// scenario opts into each imperfection. All noise is seeded (`seed` with `[sim] seed`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorsFile {
+    /// WIND message source.
+    #[serde(default)]
+    pub wind: WindMessage,
+    /// Time constant of the `ekf` wind estimate, s. Range 0.1-600.
+    #[serde(default = "default_wind_lag")]
+    pub wind_lag_s: f64,
+    /// Standard deviation of the slowly drifting baro height offset (first-order
+    /// Gauss-Markov), m: GLOBAL_POSITION_INT and VFR_HUD heights. Range 0-50.
+    #[serde(default)]
+    pub baro_drift_sigma_m: f64,
+    /// Correlation time of the baro drift, s. Range 1-1e5.
+    #[serde(default = "default_baro_tau")]
+    pub baro_drift_tau_s: f64,
+    /// White noise on the baro height, m. Range 0-10.
+    #[serde(default)]
+    pub baro_noise_m: f64,
+    /// Standard deviation of the GPS position error per axis (Gauss-Markov, correlation
+    /// time `gps_pos_tau_s`), m: lat/lon of GLOBAL_POSITION_INT and GPS_RAW_INT, and the
+    /// GPS altitude (1.5 times it). Range 0-50.
+    #[serde(default)]
+    pub gps_pos_sigma_m: f64,
+    /// Correlation time of the GPS position error, s. Range 0.1-1e4.
+    #[serde(default = "default_gps_tau")]
+    pub gps_pos_tau_s: f64,
+    /// White noise on each GPS velocity component (GLOBAL_POSITION_INT `vx vy vz`,
+    /// GPS_RAW_INT `vel cog`, VFR_HUD ground speed and climb), m/s. Range 0-10.
+    #[serde(default)]
+    pub gps_vel_sigma_mps: f64,
+    /// White noise on the airspeed (VFR_HUD), m/s. Range 0-10.
+    #[serde(default)]
+    pub airspeed_sigma_mps: f64,
+    /// White noise on roll, pitch and yaw (ATTITUDE), deg. Range 0-10.
+    #[serde(default)]
+    pub attitude_sigma_deg: f64,
+    /// Seed of the sensor noise (combined with `[sim] seed`).
+    #[serde(default)]
+    pub seed: u64,
+    /// A downward rangefinder (DISTANCE_SENSOR, orientation PITCH_270); none = absent.
+    #[serde(default)]
+    pub rangefinder: Option<RangefinderFile>,
+}
+
+fn default_wind_lag() -> f64 {
+    15.0
+}
+fn default_baro_tau() -> f64 {
+    300.0
+}
+fn default_gps_tau() -> f64 {
+    5.0
+}
+
+impl Default for SensorsFile {
+    fn default() -> Self {
+        SensorsFile {
+            wind: WindMessage::Exact,
+            wind_lag_s: default_wind_lag(),
+            baro_drift_sigma_m: 0.0,
+            baro_drift_tau_s: default_baro_tau(),
+            baro_noise_m: 0.0,
+            gps_pos_sigma_m: 0.0,
+            gps_pos_tau_s: default_gps_tau(),
+            gps_vel_sigma_mps: 0.0,
+            airspeed_sigma_mps: 0.0,
+            attitude_sigma_deg: 0.0,
+            seed: 0,
+            rangefinder: None,
+        }
+    }
+}
+
+/// `[sensors.rangefinder]`: a body-fixed downward rangefinder over flat ground. It measures
+/// the slant range `h / (cos(roll) cos(pitch))`; outside `[min_range_m, max_range_m]` (or
+/// beyond 60 deg of tilt) it reports `max_range_m + 1 cm`, as an out-of-range reading.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RangefinderFile {
+    /// Largest range, m. Range 1-500.
+    #[serde(default = "default_rf_max")]
+    pub max_range_m: f64,
+    /// Smallest range, m. Range 0-10.
+    #[serde(default = "default_rf_min")]
+    pub min_range_m: f64,
+    /// White noise on the range, m. Range 0-5.
+    #[serde(default = "default_rf_sigma")]
+    pub sigma_m: f64,
+    /// Interval of the DISTANCE_SENSOR stream, s. Range 0.01-10.
+    #[serde(default = "default_rf_interval")]
+    pub interval_s: f64,
+}
+
+fn default_rf_max() -> f64 {
+    40.0
+}
+fn default_rf_min() -> f64 {
+    0.2
+}
+fn default_rf_sigma() -> f64 {
+    0.05
+}
+fn default_rf_interval() -> f64 {
+    0.1
+}
+
+impl SensorsFile {
+    /// Range checks.
+    pub fn validate(&self, c: &Checker) -> Result<(), ConfigError> {
+        c.range("sensors.wind_lag_s", self.wind_lag_s, 0.1, 600.0, " s")?;
+        c.range(
+            "sensors.baro_drift_sigma_m",
+            self.baro_drift_sigma_m,
+            0.0,
+            50.0,
+            " m",
+        )?;
+        c.range(
+            "sensors.baro_drift_tau_s",
+            self.baro_drift_tau_s,
+            1.0,
+            1e5,
+            " s",
+        )?;
+        c.range("sensors.baro_noise_m", self.baro_noise_m, 0.0, 10.0, " m")?;
+        c.range(
+            "sensors.gps_pos_sigma_m",
+            self.gps_pos_sigma_m,
+            0.0,
+            50.0,
+            " m",
+        )?;
+        c.range("sensors.gps_pos_tau_s", self.gps_pos_tau_s, 0.1, 1e4, " s")?;
+        c.range(
+            "sensors.gps_vel_sigma_mps",
+            self.gps_vel_sigma_mps,
+            0.0,
+            10.0,
+            " m/s",
+        )?;
+        c.range(
+            "sensors.airspeed_sigma_mps",
+            self.airspeed_sigma_mps,
+            0.0,
+            10.0,
+            " m/s",
+        )?;
+        c.range(
+            "sensors.attitude_sigma_deg",
+            self.attitude_sigma_deg,
+            0.0,
+            10.0,
+            " deg",
+        )?;
+        if let Some(r) = &self.rangefinder {
+            c.range(
+                "sensors.rangefinder.max_range_m",
+                r.max_range_m,
+                1.0,
+                500.0,
+                " m",
+            )?;
+            c.range(
+                "sensors.rangefinder.min_range_m",
+                r.min_range_m,
+                0.0,
+                10.0_f64.min(r.max_range_m),
+                " m",
+            )?;
+            c.range("sensors.rangefinder.sigma_m", r.sigma_m, 0.0, 5.0, " m")?;
+            c.range(
+                "sensors.rangefinder.interval_s",
+                r.interval_s,
+                0.01,
+                10.0,
+                " s",
+            )?;
+        }
+        Ok(())
     }
 }
 
@@ -478,12 +729,43 @@ impl ScenarioFile {
                 ),
             ));
         }
+        if let Some(t) = a.guided_after_s {
+            c.range("autopilot.guided_after_s", t, 0.0, 1e6, " s")?;
+        }
         c.range(
             "autopilot.attitude_tau_s",
             a.attitude_tau_s,
             0.01,
             5.0,
             " s",
+        )?;
+        c.range(
+            "autopilot.roll_rate_max_dps",
+            a.roll_rate_max_dps,
+            0.0,
+            1000.0,
+            " deg/s",
+        )?;
+        c.range(
+            "autopilot.pitch_rate_max_dps",
+            a.pitch_rate_max_dps,
+            0.0,
+            1000.0,
+            " deg/s",
+        )?;
+        c.range(
+            "autopilot.roll_limit_deg",
+            a.roll_limit_deg,
+            5.0,
+            89.0,
+            " deg",
+        )?;
+        c.range(
+            "autopilot.airspeed_min_mps",
+            a.airspeed_min_mps,
+            1.0,
+            100.0,
+            " m/s",
         )?;
         c.range(
             "autopilot.pitch_min_deg",
@@ -529,6 +811,7 @@ impl ScenarioFile {
             " m/s",
         )?;
         c.range("autopilot.throttle_max", a.throttle_max, 0.0, 1.0, "")?;
+        self.sensors.validate(&c)?;
         c.range("sim.rate_hz", self.sim.rate_hz, 20.0, 2000.0, " Hz")?;
         for (k, l) in self.link.iter().enumerate() {
             l.validate(&c, &format!("link[{k}]"))?;
@@ -600,11 +883,16 @@ mod tests {
     #[test]
     fn shipped_scenarios_load_and_bad_values_are_refused() {
         let dir = crate::config::repo_params_dir().join("sitl");
-        for name in ["paper_dusk", "noon", "night", "no_wind"] {
-            let p = dir.join(format!("{name}.toml"));
-            let s = load(&p).unwrap_or_else(|e| panic!("{e}"));
-            assert!(s.start_unix_s() > 1.7e9);
+        let mut n = 0;
+        for e in std::fs::read_dir(&dir).unwrap() {
+            let p = e.unwrap().path();
+            if p.extension().map(|x| x == "toml").unwrap_or(false) {
+                let s = load(&p).unwrap_or_else(|e| panic!("{e}"));
+                assert!(s.start_unix_s() > 1.7e9);
+                n += 1;
+            }
         }
+        assert!(n >= 4, "{n} scenarios");
         let text = std::fs::read_to_string(dir.join("paper_dusk.toml")).unwrap();
         let bad = text.replace("v_ref_mps = 8.0", "v_ref_mps = 99.0");
         let p = Path::new("x/sitl/bad.toml");

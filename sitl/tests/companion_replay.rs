@@ -1,26 +1,49 @@
 //! Offline replay of the shipped dusk plan (`params/companion/warm_paper_dusk.json`),
 //! without sockets: (1) the plan's own controls replayed open-loop through the library's
-//! RK4 reproduce its energies, and the same controls through the SITL's attitude path
-//! (first-order roll/pitch lag, `cl_from_attitude`, pitch limits) are printed for
-//! comparison; (2) the companion's tracker closing the loop on a replica of that attitude
-//! path for 20 cycles stays airborne and gains energy (figures printed against the plan's).
+//! RK4 reproduce its energies, and the same commands through the SITL's plant and autopilot
+//! (`dynsoar_sitl`, the attitude response and limits of `params/sitl/paper_dusk.toml`) are
+//! printed for comparison; (2) the companion's tracker closing the loop on that plant and
+//! autopilot (GUIDED, SET_ATTITUDE_TARGET semantics) for 20 cycles stays airborne and gains
+//! energy (figures printed against the plan's).
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use dynsoar::physics::attitude::{attitude_from_controls, cl_from_attitude};
-use dynsoar::physics::dynamics::{Control, FlightModel};
-use dynsoar::physics::frames::paper_heading_to_true_rad;
+use dynsoar::physics::attitude::attitude_from_controls;
+use dynsoar::physics::dynamics::FlightModel;
 use dynsoar::physics::integrate::integrate_interval_f64;
 use dynsoar::physics::sun::Sun;
 use dynsoar::physics::wind::{WindField, WindProfile};
 use dynsoar::runtime::companion::plan::Plan;
 use dynsoar::runtime::companion::planner::{self, PlanRequest, Warm, WarmCache, WarmRecord};
 use dynsoar::runtime::companion::tracker::{self, Gains, Measured};
+use dynsoar::runtime::mav::PlaneMode;
+use dynsoar_sitl::plant::Actuation;
+use dynsoar_sitl::{build, vehicle::Sitl, BuildOptions};
+use std::path::{Path, PathBuf};
 
-/// The SITL scenario's attitude time constant and pitch limits (params/sitl/paper_dusk.toml
-/// and the autopilot defaults).
-const TAU_S: f64 = 0.25;
-const PITCH_LIMIT_RAD: f64 = 0.785_398_163_397_448_3;
-const CL_MIN: f64 = -0.5;
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// The SITL (plant and autopilot, no network) of the dusk scenario in GUIDED, with the
+/// aircraft put on the plan's first state.
+fn sitl_at(plan: &Plan) -> Sitl {
+    let mut s = build(
+        &repo().join("params/sitl/paper_dusk.toml"),
+        &BuildOptions {
+            mode: Some("GUIDED".into()),
+            ..BuildOptions::default()
+        },
+    )
+    .unwrap()
+    .sitl;
+    let ac = s.plant.model.aircraft;
+    let (_, u0) = plan.sample(0.0);
+    s.plant.state = plan.states[0];
+    s.plant.roll_rad = u0.mu_rad;
+    s.plant.pitch_rad = attitude_from_controls(&ac, plan.states[0].gamma_rad, u0.mu_rad, u0.cl).1;
+    s.ap.enter_mode(PlaneMode::Guided, &s.plant);
+    s
+}
 
 fn env() -> (dynsoar::config::aircraft::AircraftFile, Sun, [f64; 3], f64) {
     let afile = dynsoar::config::aircraft::load_or_default(None).unwrap();
@@ -35,8 +58,7 @@ fn env() -> (dynsoar::config::aircraft::AircraftFile, Sun, [f64; 3], f64) {
 
 fn record() -> WarmRecord {
     let text = std::fs::read_to_string(
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("params/companion/warm_paper_dusk.json"),
+        repo().join("params/companion/warm_paper_dusk.json"),
     )
     .unwrap();
     let c: WarmCache = serde_json::from_str(&text).unwrap();
@@ -79,53 +101,47 @@ fn plan_controls_replayed_open_loop_reproduce_its_energy() {
     let p = plan();
     let planned = p.energy.sp_j();
     let dt: f64 = 0.01;
-    let k = 1.0 - (-dt / TAU_S).exp();
     let n = (p.tf_s / dt).round() as usize;
-    let mut out = Vec::new();
-    for lag in [false, true] {
-        let mut x = p.states[0];
-        let (_, u0) = p.sample(0.0);
-        let mut roll = u0.mu_rad;
-        let mut pitch = attitude_from_controls(&ac, x.gamma_rad, u0.mu_rad, u0.cl).1;
-        let (mut sun, mut thrust) = (0.0, 0.0);
-        for s in 0..n {
-            let (xp, up) = p.sample(s as f64 * dt);
-            let u = if lag {
-                // Commands: the plan's bank, and the pitch that gives its C_L on its flight path.
-                let pc = attitude_from_controls(&ac, xp.gamma_rad, up.mu_rad, up.cl)
-                    .1
-                    .clamp(-PITCH_LIMIT_RAD, PITCH_LIMIT_RAD);
-                roll += (up.mu_rad - roll) * k;
-                pitch += (pc - pitch) * k;
-                let cl = cl_from_attitude(&ac, pitch, x.gamma_rad, roll).clamp(CL_MIN, ac.cl_max);
-                Control {
-                    mu_rad: roll,
-                    cl,
-                    thrust_n: up.thrust_n,
-                }
-            } else {
-                up
-            };
-            let (x1, e) = integrate_interval_f64(&model, &x, &u, dt, 1, dir, i1);
-            sun += e.sun_j;
-            thrust += e.thrust_j;
-            x = x1;
-        }
-        eprintln!(
-            "open loop over one cycle, {}: E_sun {sun:.0} J, E_T {thrust:.0} J, E_sp {:.0} J (plan {:.0} / {:.0} / {planned:.0} J)",
-            if lag { "through the 0.25 s attitude lag" } else { "ideal controls" },
-            sun - thrust,
-            p.energy.sun_j,
-            p.energy.thrust_j
-        );
-        out.push(sun - thrust);
+    // The plan's controls through the library's RK4.
+    let mut x = p.states[0];
+    let (mut sun, mut thrust) = (0.0, 0.0);
+    for s in 0..n {
+        let (_, up) = p.sample(s as f64 * dt);
+        let (x1, e) = integrate_interval_f64(&model, &x, &up, dt, 1, dir, i1);
+        sun += e.sun_j;
+        thrust += e.thrust_j;
+        x = x1;
     }
+    // The same commands (the plan's bank, and the pitch that gives its C_L on its flight
+    // path) through the SITL's autopilot and plant.
+    let mut s = sitl_at(&p);
+    let lim = s.ap.roll_limit_rad(&s.plant);
+    let (sun0, thr0) = (s.plant.totals.sun_j, s.plant.totals.thrust_j);
+    for k in 0..n {
+        let (xp, up) = p.sample(k as f64 * dt);
+        let pc = attitude_from_controls(&ac, xp.gamma_rad, up.mu_rad, up.cl).1;
+        let t = s.plant.t_s;
+        s.ap.attitude_target(t, Some((up.mu_rad, pc)), Some(up.thrust_n / ac.thrust_max_n), lim);
+        let cmd: Actuation = s.ap.update(&s.plant);
+        s.plant.step(&cmd);
+    }
+    let sitl_sun = s.plant.totals.sun_j - sun0;
+    let sitl_thrust = s.plant.totals.thrust_j - thr0;
+    eprintln!(
+        "open loop over one cycle: ideal controls E_sun {sun:.0} J, E_T {thrust:.0} J, E_sp {:.0} J; \
+         through the SITL's attitude response E_sun {sitl_sun:.0} J, E_T {sitl_thrust:.0} J, E_sp {:.0} J \
+         (plan {:.0} / {:.0} / {planned:.0} J)",
+        sun - thrust,
+        sitl_sun - sitl_thrust,
+        p.energy.sun_j,
+        p.energy.thrust_j
+    );
     // The library integrates the plan's controls to the plan's energy (100 Hz vs the plan's
     // 3 RK4 substeps per interval).
+    let ideal = sun - thrust;
     assert!(
-        (out[0] - planned).abs() < 0.03 * planned.abs(),
-        "{} vs {planned}",
-        out[0]
+        (ideal - planned).abs() < 0.03 * planned.abs(),
+        "{ideal} vs {planned}"
     );
 }
 
@@ -140,45 +156,37 @@ struct Flown {
     rms_eh: f64,
 }
 
-/// Closed loop: replica plant (lag, limits, cl_from_attitude) at 100 Hz, the companion's tracker at 25 Hz.
+/// Closed loop: the SITL's plant and autopilot at 100 Hz (attitude response and limits of
+/// the dusk scenario), the companion's tracker at 25 Hz sending attitude targets as
+/// SET_ATTITUDE_TARGET would.
 fn fly(
     plan: &Plan,
-    tau: f64,
     slew: f64,
     n_cycles: f64,
     mut sp_fn: impl FnMut(&Plan, f64, &Measured, (f64, f64)) -> (f64, f64, f64),
 ) -> Flown {
-    let (afile, _, dir, i1) = env();
-    let ac = afile.aircraft();
-    let model = FlightModel::new(ac, WindField::new(WindProfile::PAPER));
-    let dt: f64 = 0.01;
-    let k = 1.0 - (-dt / tau).exp();
-    let mut x = plan.states[0];
-    let (_, u0) = plan.sample(0.0);
-    let mut roll = u0.mu_rad;
-    let mut pitch = attitude_from_controls(&ac, x.gamma_rad, u0.mu_rad, u0.cl).1;
-    let mut cmd = (roll, pitch, u0.thrust_n / ac.thrust_max_n);
+    let mut s = sitl_at(plan);
+    let lim = s.ap.roll_limit_rad(&s.plant);
     let mut phase: Option<f64> = None;
     let mut last_t = 0.0;
-    let mut en = [0.0; 4];
-    let me0 = model.mechanical_energy_j(&x);
     let mut cycles: f64 = 0.0;
     let mut min_h = f64::INFINITY;
     let mut eh2 = 0.0;
     let mut neh: f64 = 0.0;
-    let mut t = 0.0;
     let mut steps = 0usize;
-    // First cycle boundary: start counting at the first wrap.
-    let mut e_at_wrap: Option<([f64; 4], f64, f64)> = None;
-    let mut first: Option<([f64; 4], f64, f64)> = None;
-    while t < 400.0 {
+    // Energies at the cycle boundaries: ([E_sun, E_T], mechanical energy, time).
+    let mut e_at_wrap: Option<([f64; 2], f64, f64)> = None;
+    let mut first: Option<([f64; 2], f64, f64)> = None;
+    while s.plant.t_s < 400.0 {
+        let t = s.plant.t_s;
         if steps % 4 == 0 {
+            let x = s.plant.state;
             let m = Measured {
                 airspeed_mps: x.v_mps,
-                yaw_rad: paper_heading_to_true_rad(x.psi_rad, 0.0),
+                yaw_rad: s.plant.yaw_rad(),
                 h_m: x.h_m,
                 climb_mps: x.v_mps * x.gamma_rad.sin(),
-                roll_rad: roll,
+                roll_rad: s.plant.roll_rad,
             };
             let dtp = t - last_t;
             let pred = phase.map(|p| p + dtp);
@@ -203,7 +211,8 @@ fn fly(
             };
             if let Some(prev) = phase {
                 if ph + 0.5 * plan.tf_s < prev {
-                    let me = model.mechanical_energy_j(&x);
+                    let en = [s.plant.totals.sun_j, s.plant.totals.thrust_j];
+                    let me = s.plant.mechanical_energy_j();
                     if first.is_none() {
                         first = Some((en, me, t));
                     } else {
@@ -222,37 +231,23 @@ fn fly(
                 eh2 += (xs.h_m - x.h_m).powi(2);
                 neh += 1.0;
             }
-            cmd = sp_fn(plan, ph, &m, (roll, pitch));
+            let (r, p, th) = sp_fn(plan, ph, &m, (s.plant.roll_rad, s.plant.pitch_rad));
+            s.ap
+                .attitude_target(t, Some((r, p)), Some(th.clamp(0.0, 1.0)), lim);
         }
-        let rc = cmd.0.clamp(-ac.bank_max_rad, ac.bank_max_rad);
-        let pc = cmd.1.clamp(-45f64.to_radians(), 45f64.to_radians());
-        roll += (rc - roll) * k;
-        pitch += (pc - pitch) * k;
-        let cl = cl_from_attitude(&ac, pitch, x.gamma_rad, roll).clamp(-0.5, ac.cl_max);
-        let u = Control {
-            mu_rad: roll,
-            cl,
-            thrust_n: cmd.2.clamp(0.0, 1.0) * ac.thrust_max_n,
-        };
-        let (x1, ee) = integrate_interval_f64(&model, &x, &u, dt, 1, dir, i1);
-        let a = ee.to_array();
-        for kk in 0..4 {
-            en[kk] += a[kk];
-        }
-        x = x1;
-        x.psi_rad = dynsoar::physics::frames::wrap_pi(x.psi_rad);
-        t += dt;
+        let cmd = s.ap.update(&s.plant);
+        s.plant.step(&cmd);
         steps += 1;
         if first.is_some() {
-            min_h = min_h.min(x.h_m);
+            min_h = min_h.min(s.plant.state.h_m);
         }
-        if x.h_m <= 0.0 {
+        if s.plant.ground.is_some() {
             break;
         }
     }
-    let _ = me0;
-    let (e1, m1, t1) = first.unwrap_or((en, 0.0, 0.0));
-    let (e2, m2, t2) = e_at_wrap.unwrap_or((en, 0.0, 0.0));
+    let zero = ([0.0; 2], 0.0, 0.0);
+    let (e1, m1, t1) = first.unwrap_or(zero);
+    let (e2, m2, t2) = e_at_wrap.unwrap_or(zero);
     let n = cycles.max(1.0);
     Flown {
         cycles,
@@ -272,7 +267,7 @@ fn the_tracker_flies_twenty_cycles_through_the_attitude_lag_and_gains_energy() {
     let ac = afile.aircraft();
     let p = plan();
     let g = Gains::default_settings();
-    let f = fly(&p, TAU_S, g.phase_slew, 20.0, move |plan, ph, m, _| {
+    let f = fly(&p, g.phase_slew, 20.0, move |plan, ph, m, _| {
         let s = tracker::setpoint(
             plan,
             &ac,
@@ -285,7 +280,7 @@ fn the_tracker_flies_twenty_cycles_through_the_attitude_lag_and_gains_energy() {
         (s.roll_rad, s.pitch_rad, s.thrust)
     });
     eprintln!(
-        "closed loop, 20 cycles: {:.2} s per cycle (plan {:.2}), E_sp {:.0} J per cycle (plan {:.0}, {:+.0} %), E_sun {:.0} ({:.0}), E_T {:.0} ({:.0}), min h {:.1} m, rms height error {:.1} m",
+        "closed loop through the SITL, 20 cycles: {:.2} s per cycle (plan {:.2}), E_sp {:.0} J per cycle (plan {:.0}, {:+.0} %), E_sun {:.0} ({:.0}), E_T {:.0} ({:.0}), min h {:.1} m, rms height error {:.1} m",
         f.t, p.tf_s, f.e_sp, p.energy.sp_j(), 100.0 * (f.e_sp / p.energy.sp_j() - 1.0),
         f.sun, p.energy.sun_j, f.thrust, p.energy.thrust_j, f.min_h, f.rms_eh
     );
@@ -305,7 +300,7 @@ fn the_tracker_flies_twenty_cycles_through_the_attitude_lag_and_gains_energy() {
 }
 
 /// Regenerates `params/companion/warm_paper_dusk.json` (run by hand after changing the
-/// planner's settings: `cargo test --release --test companion_replay -- --ignored`): a cold
+/// planner's settings: `cargo test --release -p dynsoar-sitl --test companion_replay -- --ignored`): a cold
 /// multistart of the DS cycle and of the no-wind comparison for the dusk case with the
 /// shipped planner settings (M = 40, the shipped smoothness weight, clearance
 /// `h_min + margin + plan_clearance` = 2.5 m).
@@ -346,8 +341,7 @@ fn regenerate_warm_cache() {
     };
     assert!(cache.ds.is_some() && cache.no_wind.is_some());
     planner::write_cache(
-        &std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("params/companion/warm_paper_dusk.json"),
+        &repo().join("params/companion/warm_paper_dusk.json"),
         &cache,
     )
     .unwrap();
