@@ -556,7 +556,11 @@ mod tests {
             sun_minus_thrust_j: 0.0,
         };
         let r = Record {
-            snaps: vec![mk(0.0, 1000.0, 0.0), mk(60.0, 900.0, 0.0), mk(120.0, 700.0, 50.0)],
+            snaps: vec![
+                mk(0.0, 1000.0, 0.0),
+                mk(60.0, 900.0, 0.0),
+                mk(120.0, 700.0, 50.0),
+            ],
             cycle_marks: vec![],
             observed: vec![],
             min_h_m: 1.0,

@@ -109,10 +109,19 @@ impl Sensors {
             n[0],
         );
         self.baro_white_m = c.baro_noise_m * n[1];
-        let gps_sigma = [c.gps_pos_sigma_m, c.gps_pos_sigma_m, 1.5 * c.gps_pos_sigma_m];
+        let gps_sigma = [
+            c.gps_pos_sigma_m,
+            c.gps_pos_sigma_m,
+            1.5 * c.gps_pos_sigma_m,
+        ];
         for k in 0..3 {
-            self.gps_err_ned_m[k] =
-                gauss_markov(self.gps_err_ned_m[k], gps_sigma[k], c.gps_pos_tau_s, dt, n[2 + k]);
+            self.gps_err_ned_m[k] = gauss_markov(
+                self.gps_err_ned_m[k],
+                gps_sigma[k],
+                c.gps_pos_tau_s,
+                dt,
+                n[2 + k],
+            );
             self.gps_vel_err_mps[k] = c.gps_vel_sigma_mps * n[5 + k];
             self.attitude_err_rad[k] = c.attitude_sigma_deg.to_radians() * n[8 + k];
         }
@@ -282,7 +291,11 @@ mod tests {
                 a2 += (s.airspeed_mps(&p) - p.state.v_mps).powi(2);
                 b2 += s.baro_drift_m.powi(2);
             }
-            ((a2 / n as f64).sqrt(), (b2 / n as f64).sqrt(), s.baro_drift_m)
+            (
+                (a2 / n as f64).sqrt(),
+                (b2 / n as f64).sqrt(),
+                s.baro_drift_m,
+            )
         };
         let (a, b, last) = run(1);
         assert!((a - 0.5).abs() < 0.01, "airspeed sigma {a}");

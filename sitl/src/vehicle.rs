@@ -29,13 +29,12 @@ use dynsoar::runtime::mav::{
 };
 use dynsoar::runtime::tlog::TlogWriter;
 use mavlink::dialects::ardupilotmega::{
-    AttitudeTargetTypemask, GpsFixType, MavDistanceSensor, MavSensorOrientation,
-    DISTANCE_SENSOR_DATA, MavAutopilot, MavBatteryFunction, MavBatteryType, MavCmd,
-    MavFrame, MavModeFlag, MavProtocolCapability, MavResult, MavSeverity, MavState,
-    MavSysStatusSensor, MavType, ATTITUDE_DATA, AUTOPILOT_VERSION_DATA, BATTERY_STATUS_DATA,
-    GLOBAL_POSITION_INT_DATA, GPS_RAW_INT_DATA, HEARTBEAT_DATA, HOME_POSITION_DATA,
-    MISSION_COUNT_DATA, REQUEST_DATA_STREAM_DATA, SYSTEM_TIME_DATA, SYS_STATUS_DATA, VFR_HUD_DATA,
-    WIND_DATA,
+    AttitudeTargetTypemask, GpsFixType, MavAutopilot, MavBatteryFunction, MavBatteryType, MavCmd,
+    MavDistanceSensor, MavFrame, MavModeFlag, MavProtocolCapability, MavResult,
+    MavSensorOrientation, MavSeverity, MavState, MavSysStatusSensor, MavType, ATTITUDE_DATA,
+    AUTOPILOT_VERSION_DATA, BATTERY_STATUS_DATA, DISTANCE_SENSOR_DATA, GLOBAL_POSITION_INT_DATA,
+    GPS_RAW_INT_DATA, HEARTBEAT_DATA, HOME_POSITION_DATA, MISSION_COUNT_DATA,
+    REQUEST_DATA_STREAM_DATA, SYSTEM_TIME_DATA, SYS_STATUS_DATA, VFR_HUD_DATA, WIND_DATA,
 };
 use mavlink::Message;
 use std::collections::BTreeMap;

@@ -57,10 +57,8 @@ fn env() -> (dynsoar::config::aircraft::AircraftFile, Sun, [f64; 3], f64) {
 }
 
 fn record() -> WarmRecord {
-    let text = std::fs::read_to_string(
-        repo().join("params/companion/warm_paper_dusk.json"),
-    )
-    .unwrap();
+    let text =
+        std::fs::read_to_string(repo().join("params/companion/warm_paper_dusk.json")).unwrap();
     let c: WarmCache = serde_json::from_str(&text).unwrap();
     c.ds.unwrap()
 }
@@ -121,7 +119,12 @@ fn plan_controls_replayed_open_loop_reproduce_its_energy() {
         let (xp, up) = p.sample(k as f64 * dt);
         let pc = attitude_from_controls(&ac, xp.gamma_rad, up.mu_rad, up.cl).1;
         let t = s.plant.t_s;
-        s.ap.attitude_target(t, Some((up.mu_rad, pc)), Some(up.thrust_n / ac.thrust_max_n), lim);
+        s.ap.attitude_target(
+            t,
+            Some((up.mu_rad, pc)),
+            Some(up.thrust_n / ac.thrust_max_n),
+            lim,
+        );
         let cmd: Actuation = s.ap.update(&s.plant);
         s.plant.step(&cmd);
     }
@@ -232,8 +235,7 @@ fn fly(
                 neh += 1.0;
             }
             let (r, p, th) = sp_fn(plan, ph, &m, (s.plant.roll_rad, s.plant.pitch_rad));
-            s.ap
-                .attitude_target(t, Some((r, p)), Some(th.clamp(0.0, 1.0)), lim);
+            s.ap.attitude_target(t, Some((r, p)), Some(th.clamp(0.0, 1.0)), lim);
         }
         let cmd = s.ap.update(&s.plant);
         s.plant.step(&cmd);

@@ -18,7 +18,7 @@ fn scenario(name: &str) -> PathBuf {
 fn a_fast_subset_flies_safely_with_the_companion_and_reports_against_the_loiter() {
     let o = FlightOptions {
         duration_s: 200.0,
-        speedup: 8.0,
+        speedup: 10.0,
         ..FlightOptions::default()
     };
     let mut reports = Vec::new();
@@ -39,7 +39,12 @@ fn a_fast_subset_flies_safely_with_the_companion_and_reports_against_the_loiter(
             o.duration_s
         );
         // The autopilot's loiter holds its 40 m circle (it starts there).
-        assert!(r.loiter_min_h_m > 30.0, "{}: loiter went down to {}", r.name, r.loiter_min_h_m);
+        assert!(
+            r.loiter_min_h_m > 30.0,
+            "{}: loiter went down to {}",
+            r.name,
+            r.loiter_min_h_m
+        );
         let loiter = r.loiter_j_per_min.expect("loiter battery figure");
         assert!(loiter.is_finite());
         assert!(r.ds_j_per_min.map(f64::is_finite).unwrap_or(false));
