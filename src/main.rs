@@ -68,6 +68,8 @@ fn quiet_broken_pipe() {
 
 fn main() -> std::process::ExitCode {
     quiet_broken_pipe();
+    // Library events (e.g. the SQP's per-iteration trace) under RUST_LOG; warnings by default.
+    cli::companion::init_tracing();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Sun(a) => cli::sun::run(a),

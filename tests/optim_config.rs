@@ -47,3 +47,40 @@ fn bad_files_are_refused_naming_the_key() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn the_solver_refuses_settings_out_of_range_naming_the_field() {
+    assert!(SqpSettings::default().validate().is_ok());
+    for (s, key) in [
+        (
+            SqpSettings {
+                tol_kkt: f64::NAN,
+                ..SqpSettings::default()
+            },
+            "tol_kkt",
+        ),
+        (
+            SqpSettings {
+                max_iter: 0,
+                ..SqpSettings::default()
+            },
+            "max_iter",
+        ),
+        (
+            SqpSettings {
+                hessian_every: 0,
+                ..SqpSettings::default()
+            },
+            "hessian_every",
+        ),
+    ] {
+        assert_eq!(s.validate().unwrap_err().key, key);
+        let p = dynsoar::optim::problem_from_files(
+            &dynsoar::config::aircraft::load_or_default(None).unwrap(),
+            &dynsoar::config::environment::load_or_default(None).unwrap(),
+            OcpSettings::for_aircraft(&Aircraft::paper()),
+        );
+        let e = dynsoar::optim::solve_cycle(&p, &s, None).unwrap_err();
+        assert!(e.to_string().contains(key), "{e}");
+    }
+}

@@ -70,7 +70,8 @@ pub struct OcpFile {
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SqpFile {
-    /// Iteration limit per start. Range 1-10000.
+    /// Iteration limit per start. Range 1-10000 (the ranges of this table are
+    /// [`SqpSettings::validate`]'s).
     pub max_iter: Option<usize>,
     /// KKT tolerance (scaled). Range 1e-12-1.
     pub tol_kkt: Option<f64>,
@@ -123,25 +124,24 @@ impl SolverFile {
                 return Err(c.invalid("ocp.v_min_mps", "must be below ocp.v_max_mps"));
             }
         }
-        let s = &self.sqp;
         opt(
-            "sqp.max_iter",
-            s.max_iter.map(|v| v as f64),
-            1.0,
-            10000.0,
-            "",
+            "sqp.time_limit_s",
+            self.sqp.time_limit_s,
+            0.001,
+            3600.0,
+            " s",
         )?;
-        opt("sqp.tol_kkt", s.tol_kkt, 1e-12, 1.0, "")?;
-        opt("sqp.tol_feas", s.tol_feas, 1e-12, 1.0, "")?;
-        opt("sqp.time_limit_s", s.time_limit_s, 0.001, 3600.0, " s")?;
-        opt("sqp.threads", s.threads.map(|v| v as f64), 0.0, 256.0, "")?;
-        opt(
-            "sqp.hessian_every",
-            s.hessian_every.map(|v| v as f64),
-            1.0,
-            100.0,
-            "",
-        )?;
+        // The solver's own ranges (one place: `SqpSettings::validate`).
+        self.sqp_settings()
+            .validate()
+            .map_err(|e| ConfigError::Range {
+                path: path.to_path_buf(),
+                key: format!("sqp.{}", e.key),
+                value: e.value,
+                min: e.min,
+                max: e.max,
+                unit: "",
+            })?;
         Ok(())
     }
 

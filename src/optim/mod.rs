@@ -22,7 +22,7 @@
 //! # Solver
 //! See [`sqp`]: exact first derivatives by forward-mode dual numbers through the generic
 //! dynamics, stage-wise Lagrangian Hessian blocks (forward differences of those exact
-//! Jacobians; the exact second-order-dual blocks are kept for the tests and for comparison)
+//! Jacobians; the exact second-order-dual blocks are kept for the tests)
 //! made positive semidefinite by eigenvalue clipping, a filter line search with an adaptive
 //! proximal term, KKT termination in scaled variables (tolerances in [`SqpSettings`]).
 //!
@@ -227,9 +227,6 @@ pub struct SqpSettings {
     pub multistart: bool,
     /// Worker threads for the multistart; 0 = rayon default.
     pub threads: usize,
-    /// Keep `t_f` out of the per-block Hessian clipping (default; see [`sqp`]). `false`
-    /// clips every stage block with its `t_f` row (for comparison).
-    pub tf_apart: bool,
     /// In a warm-started run, recompute the stages' second derivatives every this many
     /// iterations (1 = every iteration); in between the Hessian is lagged: the kept second
     /// derivatives with the current multipliers, while values and first derivatives are
@@ -249,10 +246,49 @@ impl Default for SqpSettings {
             deadline: None,
             multistart: true,
             threads: 0,
-            tf_apart: true,
             hessian_every: 2,
         }
     }
+}
+
+impl SqpSettings {
+    /// Ranges: `max_iter` 1-10000, `tol_kkt` and `tol_feas` 1e-12-1, `threads` 0-256,
+    /// `hessian_every` 1-100. The one place these are checked: the parameter files and the
+    /// command line go through it, and [`solve_cycle`] refuses settings that fail it.
+    pub fn validate(&self) -> Result<(), SettingRangeError> {
+        let check = |key: &'static str, value: f64, min: f64, max: f64| {
+            if (min..=max).contains(&value) {
+                Ok(())
+            } else {
+                Err(SettingRangeError {
+                    key,
+                    value,
+                    min,
+                    max,
+                })
+            }
+        };
+        check("max_iter", self.max_iter as f64, 1.0, 10_000.0)?;
+        check("tol_kkt", self.tol_kkt, 1e-12, 1.0)?;
+        check("tol_feas", self.tol_feas, 1e-12, 1.0)?;
+        check("threads", self.threads as f64, 0.0, 256.0)?;
+        check("hessian_every", self.hessian_every as f64, 1.0, 100.0)?;
+        Ok(())
+    }
+}
+
+/// A solver setting outside its range (NaN included).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("`{key}` = {value} is out of range; allowed {min} ..= {max}")]
+pub struct SettingRangeError {
+    /// Field name, as the `[sqp]` table of a solver file spells it.
+    pub key: &'static str,
+    /// Value found.
+    pub value: f64,
+    /// Smallest allowed value.
+    pub min: f64,
+    /// Largest allowed value.
+    pub max: f64,
 }
 
 /// Outcome of a solve.
@@ -468,6 +504,9 @@ pub enum OptimError {
     /// Settings out of their range.
     #[error("bad optimiser settings: {0}")]
     BadSettings(String),
+    /// A solver setting out of its range.
+    #[error("bad solver settings: {0}")]
+    SolverSetting(#[from] SettingRangeError),
     /// Inconsistent dimensions (e.g. a warm start with mismatched vectors).
     #[error("dimension fault: {0}")]
     Dimension(String),
@@ -486,6 +525,7 @@ pub fn solve_cycle(
     warm: Option<&CycleSolution>,
 ) -> Result<CycleSolution, OptimError> {
     problem.validate()?;
+    sqp.validate()?;
     let t0 = Instant::now();
     if let Some(w) = warm {
         if w.states.len() != w.controls.len() + 1 || w.controls.is_empty() {

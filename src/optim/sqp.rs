@@ -9,8 +9,7 @@
 //! `A d + s = b`). `H` is the Hessian of the Lagrangian `f + y^T c - lambda^T g`, assembled
 //! from stage-wise 10 x 10 blocks (forward differences of the exact dual-number Jacobians
 //! through RK4 and eq. 7, [`Transcription::stage_curvature_fd`]: the same iterations and
-//! objectives as second-order duals at a third of the evaluation time, and
-//! `DYNSOAR_DUAL2_HESSIAN=1` takes the second-order duals for comparison;
+//! objectives as second-order duals at a third of the evaluation time;
 //! in a warm-started run the second derivatives are recomputed every
 //! [`SqpSettings::hessian_every`] iterations and combined with the current multipliers in
 //! between) plus
@@ -20,47 +19,45 @@
 //! terms are dropped and its curvature is the exact sum over the stages (floored at 1e-4),
 //! because every block clipped with its `t_f` row adds a positive part the other stages no
 //! longer cancel, and the `M`-fold over-stated `t_f` curvature made the iterate creep toward
-//! a `t_f` bound (`DYNSOAR_TF_CLIP=1` clips `t_f` with the blocks, for comparison).
+//! a `t_f` bound.
 //!
 //! Globalisation: a filter line search (Fletcher-Leyffer, in the simplified form of
 //! Waechter-Biegler) on the pair (l1 constraint violation, objective), with an Armijo
 //! condition on the objective when the step is an "f-type" step; it does not suffer the
 //! Maratos effect of an l1 merit near the solution. f-type steps need a small current
 //! violation (`<= 1e-4 max(1, theta_0)`, Waechter-Biegler's switching condition); no trial
-//! point may exceed `1e4 max(1, theta_0)` (IPOPT's value). When the linearised constraints are inconsistent the elastic QP (Sl1QP: slacks on
-//! every row, penalised) gives the step. Feasibility first: when the QP's multipliers already
+//! point may exceed `1e4 max(1, theta_0)` (IPOPT's value). When the linearised constraints
+//! are inconsistent the elastic QP (Sl1QP: slacks on every row, penalised) gives the step. Feasibility first: when the QP's multipliers already
 //! meet the KKT tolerance at an infeasible iterate, a trial point must lower the violation
-//! (without this rule flat night cycles trade violation for objective until the iteration
-//! limit; `DYNSOAR_NO_FEAS_FIRST=1` for comparison).
+//! (flat night cycles otherwise trade violation for objective until the iteration limit).
 //!
 //! Self-scaling (Oren-Luenberger): after each accepted step `s` (scaled) the secant
 //! `y = grad L(z + s) - grad L(z)`, both with that iteration's QP multipliers, gives the
 //! curvature the clipped Hessian `B` should have had along `s`; when `s^T y < s^T B s` the next
 //! QP's Hessian (all but the proximal term) is scaled by `s^T y / s^T B s`, at least 0.1.
 //! Clipping the stage blocks' negative eigenvalues over-states the curvature of the coupled
-//! problem, and this puts the step back near Newton's along the direction the iterates move
-//! (`DYNSOAR_NO_SELF_SCALE=1` for comparison). It is suspended after an iteration in which
-//! feasibility first held: a longer step there only adds violation to cut back.
+//! problem, and this puts the step back near Newton's along the direction the iterates move.
+//! It is suspended after an iteration in which feasibility first held: a longer step there
+//! only adds violation to cut back.
 //!
 //! Tail acceleration: the clipped Hessian over-states curvature, so near a solution the full
 //! steps shrink linearly along a persistent direction. When the last step was full and the new
 //! QP direction is within about 25 deg of it, steps 2, 4, 8, 16 times longer are tried, each
 //! projected back onto the linearised constraints by one more QP with the same matrices (a
 //! unit proximal term and no gradient, a second-order correction), while the result beats the
-//! full step and passes the filter (`DYNSOAR_NO_SOC=1` turns it off for comparison).
+//! full step and passes the filter.
 //!
 //! Termination (all in scaled variables and rows): constraint violation `<= tol_feas`,
 //! and the Lagrangian stationarity `|grad f + J^T mult|_inf` and the complementarity
 //! `max |lambda_i g_i|`, both divided by `s_d = min(10, max(1, |mult|_inf / 100))`,
 //! `<= tol_kkt` (IPOPT scales by the mean multiplier, uncapped; the cap keeps exploding
 //! multipliers at a degenerate point from passing the test).
-//! `DYNSOAR_SQP_TRACE=1` prints one line per iteration on stderr (a debugging aid);
-//! `DYNSOAR_HESSIAN_EVERY=K` overrides [`SqpSettings::hessian_every`] and
-//! `DYNSOAR_LAG_COLD=1` lags cold runs too (for comparisons).
 //!
 //! The QPs are solved without iterative refinement of Clarabel's KKT solves (see
-//! `qp_settings`); after a QP that does not solve, the run refines from then on
-//! (`DYNSOAR_QP_REFINE=1` refines from the start, for comparison).
+//! `qp_settings`); after a QP that does not solve, the run refines from then on.
+//!
+//! Each iteration is reported as a `tracing` event at level TRACE (target
+//! `dynsoar::optim::sqp`): with the `dynsoar` binary, `RUST_LOG=dynsoar::optim::sqp=trace`.
 
 #![allow(clippy::needless_range_loop)]
 
@@ -182,16 +179,11 @@ fn evaluate(
         curv.clear();
     }
     let mut stages = Vec::with_capacity(tr.m);
-    let exact_curv = std::env::var_os("DYNSOAR_DUAL2_HESSIAN").is_some();
     for k in 0..tr.m {
         let w = tr.stage_vars(z, k);
         let yk: [f64; 6] = std::array::from_fn(|i| y.get(6 * k + i).copied().unwrap_or(0.0));
         let mut ev = if refresh {
-            let (ev, c) = if exact_curv {
-                tr.stage_curvature(&w)
-            } else {
-                tr.stage_curvature_fd(&w)
-            };
+            let (ev, c) = tr.stage_curvature_fd(&w);
             curv.push(c);
             ev
         } else {
@@ -421,8 +413,8 @@ fn p_layout(tr: &Transcription) -> Vec<(usize, usize)> {
 /// Which Hessian [`p_values`] assembles.
 #[derive(Clone, Copy)]
 enum HessForm {
-    /// Stage blocks clipped to positive semidefinite (the QP's); `t_f` apart or not.
-    Convex { tf_apart: bool },
+    /// Stage blocks clipped to positive semidefinite, `t_f` apart (the QP's).
+    Convex,
     /// The exact stage blocks, `t_f` cross terms included: what the convex form clips,
     /// checked against central differences of the Lagrangian's gradient in the tests.
     #[cfg_attr(not(test), allow(dead_code))]
@@ -441,13 +433,7 @@ fn p_values(
     let mut vals = Vec::new();
     let b2 = 0.5 * tr.problem.model.aircraft.wing_span_m;
     let off = if tr.monotone() { tr.m } else { 0 };
-    let (tf_drop, clip) = match hess {
-        HessForm::Convex { tf_apart } => (
-            tf_apart && std::env::var_os("DYNSOAR_TF_CLIP").is_none(),
-            true,
-        ),
-        HessForm::Exact => (false, false),
-    };
+    let tf_drop = matches!(hess, HessForm::Convex);
     let mut tf_sum = 0.0;
     for k in 0..tr.m {
         let mut h = pt.stages[k].hess.unwrap_or([[0.0; NW]; NW]);
@@ -506,8 +492,6 @@ fn p_values(
                 h9[9][r] = 0.0;
             }
             clip_psd(&h9)
-        } else if clip {
-            clip_psd(&h)
         } else {
             h
         };
@@ -788,34 +772,25 @@ pub fn solve(
     let p_pat = Pattern::new(n, n, &p_trip);
     let cones: Vec<SupportedConeT<f64>> = vec![ZeroConeT(ne), NonnegativeConeT(lay.n_rows - ne)];
 
-    let trace = std::env::var_os("DYNSOAR_SQP_TRACE").is_some();
+    let trace = tracing::enabled!(tracing::Level::TRACE);
     let mut qp_ms = 0.0;
     let mut qps = 0usize;
     let mut qp_iterations = 0usize;
     let mut eval_ms = 0.0;
     let te = Instant::now();
     // The lagged Hessian only for warm starts (see `SqpSettings::hessian_every`).
-    let lag = warm_mult.is_some() || std::env::var_os("DYNSOAR_LAG_COLD").is_some();
+    let lag = warm_mult.is_some();
     let mut curv: Vec<StageCurvature> = Vec::new();
     let mut curv_age = 0usize;
-    let hessian_every = std::env::var("DYNSOAR_HESSIAN_EVERY")
-        .ok()
-        .and_then(|v| v.parse::<usize>().ok())
-        .unwrap_or(set.hessian_every)
-        .max(1);
+    let hessian_every = set.hessian_every.max(1);
     let mut pt = evaluate(tr, &z, &y, &mut curv, true);
     eval_ms += te.elapsed().as_secs_f64() * 1e3;
     let mut nu = 1.0f64;
     let mut delta = 1e-4f64;
-    let mut history: Vec<(f64, f64)> = Vec::new();
-    let use_merit = std::env::var_os("DYNSOAR_MERIT").is_some();
     let mut filter: Vec<(f64, f64)> = Vec::new();
     let mut prev_d = vec![0.0; n];
     let mut prev_full = false;
-    let soc_on = std::env::var_os("DYNSOAR_NO_SOC").is_none();
     let mut soc_qps = 0usize;
-    let feas_first_on = std::env::var_os("DYNSOAR_NO_FEAS_FIRST").is_none();
-    let self_scale = std::env::var_os("DYNSOAR_NO_SELF_SCALE").is_none();
     let mut was_feas_first = false;
     let mut secant: Option<(Vec<f64>, Vec<f64>, Vec<f64>, f64)> = None;
     let rate_entries = if tr.rate_coefs().iter().any(|v| *v > 0.0) {
@@ -824,8 +799,7 @@ pub fn solve(
         0
     };
     let mut cached: Option<DefaultSolver<f64>> = None;
-    let fresh_qp = std::env::var_os("DYNSOAR_FRESH_QP").is_some();
-    let mut refine = std::env::var_os("DYNSOAR_QP_REFINE").is_some();
+    let mut refine = false;
     let theta0 = l1_violation(&pt.c, &pt.g);
 
     let mut status = SolveStatus::MaxIterations;
@@ -860,20 +834,11 @@ pub fn solve(
                 hscale = (sy / sbs).clamp(SELF_SCALE_MIN, 1.0);
             }
             if trace {
-                eprintln!("   secant: s'y {sy:.3e} s'Bs {sbs:.3e} scale {hscale:.3}");
+                tracing::trace!("   secant: s'y {sy:.3e} s'Bs {sbs:.3e} scale {hscale:.3}");
             }
         }
         for _attempt in 0..4 {
-            let mut p_vals = p_values(
-                tr,
-                &z,
-                &pt,
-                &lam,
-                delta,
-                HessForm::Convex {
-                    tf_apart: set.tf_apart,
-                },
-            );
+            let mut p_vals = p_values(tr, &z, &pt, &lam, delta, HessForm::Convex);
             if hscale < 1.0 {
                 let nd = p_diag_start(p_vals.len(), n, rate_entries);
                 for (i, v) in p_vals.iter_mut().enumerate() {
@@ -901,7 +866,10 @@ pub fn solve(
                     Ok(()) => {
                         sv.solve();
                         if trace {
-                            eprintln!("   qp: {} interior-point iterations", sv.info.iterations);
+                            tracing::trace!(
+                                "   qp: {} interior-point iterations",
+                                sv.info.iterations
+                            );
                         }
                         Ok((
                             sv.solution.status,
@@ -929,7 +897,7 @@ pub fn solve(
                     sv.solution.z.clone(),
                     sv.info.iterations,
                 );
-                if sv.is_data_update_allowed() && !fresh_qp {
+                if sv.is_data_update_allowed() {
                     cached = Some(sv);
                 }
                 Ok(out)
@@ -951,7 +919,9 @@ pub fn solve(
                 _ if cached.is_some() && !refine => {
                     // Refine the KKT solves from here on, in a fresh solver.
                     if trace {
-                        eprintln!("   qp {last_status:?} without refinement: refined from now on");
+                        tracing::trace!(
+                            "   qp {last_status:?} without refinement: refined from now on"
+                        );
                     }
                     refine = true;
                     cached = None;
@@ -961,7 +931,7 @@ pub fn solve(
                     // large step that scaling can stall it (one interior-point iteration):
                     // set up a fresh one before regularising more.
                     if trace {
-                        eprintln!("   qp {last_status:?} with the cached solver: new set-up");
+                        tracing::trace!("   qp {last_status:?} with the cached solver: new set-up");
                     }
                     cached = None;
                 }
@@ -1020,7 +990,7 @@ pub fn solve(
                     a
                 }
             });
-            eprintln!("   max mult row {jz} ({vz:.3e}) of ne {ne} ni {ni}");
+            tracing::trace!("   max mult row {jz} ({vz:.3e}) of ne {ne} ni {ni}");
             let (kh, hmin) = (0..=tr.m).fold((0, f64::INFINITY), |a, k| {
                 let h = z[tr.ix(k) + 3];
                 if h < a.1 {
@@ -1030,13 +1000,13 @@ pub fn solve(
                 }
             });
             let gmin = pt.g.iter().copied().fold(f64::INFINITY, f64::min);
-            eprintln!(
+            tracing::trace!(
                 "   lowest node {kh} at h {hmin:.3} m (V {:.2}, gamma {:.3}), min ineq row {gmin:.2e}, t_f {:.2}",
                 z[tr.ix(kh)],
                 z[tr.ix(kh) + 2],
                 z[tr.itf()]
             );
-            eprintln!(
+            tracing::trace!(
                 "   max stat at var {} (k {} j {}), max step at var {} (k {} j {})",
                 jm,
                 jm / 9,
@@ -1069,50 +1039,34 @@ pub fn solve(
             status = SolveStatus::Converged;
             break;
         }
-        // Line search on the l1 merit.
+        // The l1 penalty: sets the elastic QP's slack price.
         let mmax = y_new
             .iter()
             .chain(lam_new.iter())
             .fold(0.0f64, |m, v| m.max(v.abs()));
         nu = nu.max(1.1 * mmax + 1e-3);
         let viol = l1_violation(&pt.c, &pt.g);
-        let phi0 = pt.f + nu * viol;
-        history.push((pt.f, viol));
-        if history.len() > 4 {
-            history.remove(0);
-        }
-        let phi_ref = history
-            .iter()
-            .map(|(f, v)| f + nu * v)
-            .fold(f64::NEG_INFINITY, f64::max)
-            .max(phi0);
-        let dphi = q.iter().zip(&d).map(|(a, b)| a * b).sum::<f64>() - nu * viol;
         let mut alpha = 1.0;
         let mut soc_len = 0.0;
         let mut accepted = None;
         let te = Instant::now();
         let gd = q.iter().zip(&d).map(|(a, b)| a * b).sum::<f64>();
-        let feas_first = feas_first_on && kkt <= set.tol_kkt && feas > set.tol_feas;
+        let feas_first = kkt <= set.tol_kkt && feas > set.tol_feas;
         was_feas_first = feas_first;
         while alpha >= 1e-5 {
             let zt: Vec<f64> = (0..n).map(|j| z[j] + alpha * d[j] * tr.scale[j]).collect();
             let (ft, ct, gt) = tr.eval(&zt);
             let tht = l1_violation(&ct, &gt);
-            let ok = if use_merit {
-                let phit = ft + nu * tht;
-                phit.is_finite() && phit <= phi_ref + 1e-4 * alpha * dphi.min(0.0)
-            } else {
-                // Stationary but infeasible: only a step that lowers the violation will do
-                // (otherwise flat cycles trade violation for objective without end).
-                (!feas_first || tht <= (1.0 - 1e-5) * viol)
-                    && filter_accepts(&mut filter, (ft, tht), (pt.f, viol), alpha * gd, theta0)
-            };
+            // Stationary but infeasible: only a step that lowers the violation will do
+            // (otherwise flat cycles trade violation for objective without end).
+            let ok = (!feas_first || tht <= (1.0 - 1e-5) * viol)
+                && filter_accepts(&mut filter, (ft, tht), (pt.f, viol), alpha * gd, theta0);
             if ok {
                 // Extrapolation: the convexified model over-estimates curvature, so a full
                 // step along a persistent direction is often too short; try longer ones
                 // while the objective keeps falling and the violation stays small.
                 let mut best = (zt, ft, tht);
-                if alpha >= 1.0 && !use_merit && gd < 0.0 {
+                if alpha >= 1.0 && gd < 0.0 {
                     let mut a2 = 2.0;
                     while a2 <= 8.0 {
                         let z2: Vec<f64> = (0..n).map(|j| z[j] + a2 * d[j] * tr.scale[j]).collect();
@@ -1136,7 +1090,7 @@ pub fn solve(
                 // matrices (and a unit proximal term) projects it back, and the point is taken
                 // when it beats the full step.
                 let persistent = cosine(&d, &prev_d) > 0.9;
-                if soc_on && alpha == 1.0 && prev_full && persistent && !use_merit && gd < 0.0 {
+                if alpha == 1.0 && prev_full && persistent && gd < 0.0 {
                     if let Some(sv) = cached.as_mut() {
                         let mut p_soc = last_p.clone();
                         let nd = p_diag_start(p_soc.len(), n, rate_entries);
@@ -1201,18 +1155,18 @@ pub fn solve(
         }
         eval_ms += te.elapsed().as_secs_f64() * 1e3;
         if trace {
-            eprintln!(
+            tracing::trace!(
                 "   cos(d, d_prev) {:.3}, corrected extrapolation x{soc_len} ({soc_qps} QPs so far)",
                 cosine(&d, &prev_d)
             );
-            eprintln!(
+            tracing::trace!(
                 "it {it:3} f {:+.6} viol {:.2e} kkt {:.2e} (stat {:.2e} comp {:.2e}) |d| {:.2e} alpha {:.3e} delta {:.1e} nu {:.2e}",
                 pt.f, feas, kkt, stat_inf, comp, step_inf, alpha, delta, nu
             );
         }
         prev_d.clone_from(&d);
         secant = None;
-        if let (true, Some(zt), false) = (self_scale, accepted.as_ref(), last_p.is_empty()) {
+        if let (Some(zt), false) = (accepted.as_ref(), last_p.is_empty()) {
             // The step actually taken (a corrected extrapolation is not a multiple of `d`),
             // against the Hessian of the last QP.
             let s_step: Vec<f64> = (0..n).map(|j| (zt[j] - z[j]) / tr.scale[j]).collect();
