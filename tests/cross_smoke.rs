@@ -47,7 +47,9 @@ fn cross_built_binary_runs_under_qemu() {
 
         let mut files: Vec<String> = Vec::new();
         for dir in ["aircraft", "environment", "solver", "sitl", "companion"] {
-            let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("params").join(dir);
+            let d = Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("params")
+                .join(dir);
             for e in std::fs::read_dir(&d).expect("params dir").flatten() {
                 let p = e.path();
                 if p.extension().is_some_and(|x| x == "toml") {
@@ -72,9 +74,13 @@ fn cross_built_binary_runs_under_qemu() {
             bin.display(),
             String::from_utf8_lossy(&o.stderr)
         );
-        let j: serde_json::Value = serde_json::from_slice(&o.stdout).expect("optimize --json is JSON");
+        let j: serde_json::Value =
+            serde_json::from_slice(&o.stdout).expect("optimize --json is JSON");
         let p = j["avg_net_power_w"].as_f64().expect("avg_net_power_w");
         assert!(p.is_finite(), "{}: avg net power {p}", bin.display());
-        eprintln!("{}: --version, params check and optimize passed ({p:.2} W)", bin.display());
+        eprintln!(
+            "{}: --version, params check and optimize passed ({p:.2} W)",
+            bin.display()
+        );
     }
 }
