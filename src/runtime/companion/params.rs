@@ -21,8 +21,98 @@ pub struct ParamDef {
     pub doc: &'static str,
 }
 
-/// The table, in index order.
-pub const DEFS: &[ParamDef] = &[
+/// The companion's parameters, in index order (the MAVLink `param_index`). Code names a
+/// parameter by this enum, never by its string, so a misspelt name does not compile.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Param {
+    /// `DS_ENABLE`.
+    Enable = 0,
+    /// `DS_HMIN`.
+    HMin,
+    /// `DS_HMARGIN`.
+    HMargin,
+    /// `DS_WMIN`.
+    WMin,
+    /// `DS_GAINMIN`.
+    GainMin,
+    /// `DS_OBJ`.
+    Obj,
+    /// `DS_RP_CYC`.
+    RpCyc,
+    /// `DS_RP_VR`.
+    RpVr,
+    /// `DS_RP_P`.
+    RpP,
+    /// `DS_RP_SUN`.
+    RpSun,
+    /// `DS_RP_SOC`.
+    RpSoc,
+    /// `DS_KH`.
+    Kh,
+    /// `DS_KE`.
+    Ke,
+}
+
+/// Number of parameters.
+pub const COUNT: usize = 13;
+
+impl Param {
+    /// Every parameter, in index order.
+    pub const ALL: [Param; COUNT] = [
+        Param::Enable,
+        Param::HMin,
+        Param::HMargin,
+        Param::WMin,
+        Param::GainMin,
+        Param::Obj,
+        Param::RpCyc,
+        Param::RpVr,
+        Param::RpP,
+        Param::RpSun,
+        Param::RpSoc,
+        Param::Kh,
+        Param::Ke,
+    ];
+
+    /// Its definition.
+    pub fn def(self) -> &'static ParamDef {
+        &DEFS[self as usize]
+    }
+
+    /// Its MAVLink id.
+    pub fn name(self) -> &'static str {
+        self.def().name
+    }
+
+    /// The parameter with this MAVLink id.
+    pub fn from_name(name: &str) -> Option<Param> {
+        Param::ALL.into_iter().find(|p| p.name() == name)
+    }
+
+    /// The parameter at this index.
+    pub fn from_index(i: usize) -> Option<Param> {
+        Param::ALL.get(i).copied()
+    }
+
+    /// Is `value` acceptable (finite, in range; integers rounded)? Returns the stored value.
+    pub fn check(self, value: f64) -> Result<f64, ParamError> {
+        let d = self.def();
+        let v = if d.integer { value.round() } else { value };
+        if v.is_finite() && v >= d.min && v <= d.max {
+            Ok(v)
+        } else {
+            Err(ParamError::Range {
+                name: d.name.to_string(),
+                value,
+                min: d.min,
+                max: d.max,
+            })
+        }
+    }
+}
+
+/// The table, in index order ([`Param`] indexes it).
+pub const DEFS: [ParamDef; COUNT] = [
     ParamDef {
         name: "DS_ENABLE",
         min: 0.0,
@@ -139,7 +229,7 @@ pub enum ParamError {
 /// Current values, with persistence.
 #[derive(Debug, Clone)]
 pub struct Params {
-    values: Vec<f64>,
+    values: [f64; COUNT],
     file: Option<PathBuf>,
 }
 
@@ -150,7 +240,7 @@ impl Params {
         let e = &cfg.envelope;
         let p = &cfg.planner;
         let t = &cfg.tracker;
-        let values = vec![
+        let values = [
             if engage { 1.0 } else { 0.0 },
             e.h_min_m,
             e.h_margin_m,
@@ -178,7 +268,10 @@ impl Params {
                             if engage && k == "DS_ENABLE" {
                                 continue;
                             }
-                            if let Err(err) = me.set_value(&k, v) {
+                            let r = Param::from_name(&k)
+                                .ok_or_else(|| ParamError::Unknown(k.clone()))
+                                .and_then(|p| me.set_value(p, v));
+                            if let Err(err) = r {
                                 warnings.push(format!("{}: {err}; ignored", f.display()));
                             }
                         }
@@ -194,49 +287,50 @@ impl Params {
 
     /// Number of parameters.
     pub fn count(&self) -> usize {
-        DEFS.len()
+        COUNT
     }
 
-    /// Index of `name`.
-    pub fn index_of(name: &str) -> Option<usize> {
-        DEFS.iter().position(|d| d.name == name)
-    }
-
-    /// Value by index.
+    /// Definition and value by index.
     pub fn by_index(&self, i: usize) -> Option<(&'static ParamDef, f64)> {
-        Some((DEFS.get(i)?, *self.values.get(i)?))
+        let p = Param::from_index(i)?;
+        Some((p.def(), self.get(p)))
     }
 
-    /// Value by name (NaN if unknown, which no caller should ask for).
-    pub fn get(&self, name: &str) -> f64 {
-        Self::index_of(name)
-            .and_then(|i| self.values.get(i).copied())
-            .unwrap_or(f64::NAN)
+    /// Current value.
+    pub fn get(&self, p: Param) -> f64 {
+        self.values[p as usize]
     }
 
-    fn set_value(&mut self, name: &str, value: f64) -> Result<usize, ParamError> {
-        let i = Self::index_of(name).ok_or_else(|| ParamError::Unknown(name.to_string()))?;
-        let d = &DEFS[i];
-        let v = if d.integer { value.round() } else { value };
-        if !(v.is_finite() && v >= d.min && v <= d.max) {
-            return Err(ParamError::Range {
-                name: name.to_string(),
-                value,
-                min: d.min,
-                max: d.max,
-            });
-        }
-        self.values[i] = v;
-        Ok(i)
+    /// `DS_ENABLE` is set.
+    pub fn enabled(&self) -> bool {
+        self.get(Param::Enable) >= 0.5
     }
 
-    /// Set `name` (range-checked) and persist. Returns the index.
-    pub fn set(&mut self, name: &str, value: f64) -> Result<usize, ParamError> {
-        let i = self.set_value(name, value)?;
+    /// The steering floor `DS_HMIN + DS_HMARGIN`, m.
+    pub fn floor_m(&self) -> f64 {
+        self.get(Param::HMin) + self.get(Param::HMargin)
+    }
+
+    fn set_value(&mut self, p: Param, value: f64) -> Result<(), ParamError> {
+        self.values[p as usize] = p.check(value)?;
+        Ok(())
+    }
+
+    /// Set `p` (range-checked; NaN and out-of-range values are refused and change nothing)
+    /// and persist.
+    pub fn set(&mut self, p: Param, value: f64) -> Result<(), ParamError> {
+        self.set_value(p, value)?;
         if let Err(e) = self.save() {
             tracing::warn!("cannot persist companion parameters: {e}");
         }
-        Ok(i)
+        Ok(())
+    }
+
+    /// Set by MAVLink id.
+    pub fn set_by_name(&mut self, name: &str, value: f64) -> Result<Param, ParamError> {
+        let p = Param::from_name(name).ok_or_else(|| ParamError::Unknown(name.to_string()))?;
+        self.set(p, value)?;
+        Ok(p)
     }
 
     /// Write all values to the parameter file (atomic rename).
@@ -265,23 +359,25 @@ mod tests {
 
     #[test]
     fn names_fit_mavlink_and_sets_persist() {
-        for d in DEFS {
+        for (i, d) in DEFS.iter().enumerate() {
             assert!(d.name.len() <= 16);
+            assert_eq!(Param::from_name(d.name).map(|p| p as usize), Some(i));
         }
         let dir = std::env::temp_dir().join(format!("dynsoar-params-{}", std::process::id()));
         let mut cfg = crate::config::companion::load_or_default(None).unwrap();
         cfg.params.file = Some(dir.join("p.toml"));
         let (mut p, w) = Params::new(&cfg, false);
         assert!(w.is_empty());
-        assert_eq!(p.get("DS_ENABLE"), 0.0);
-        p.set("DS_HMIN", 2.5).unwrap();
-        p.set("DS_ENABLE", 1.0).unwrap();
-        assert!(p.set("DS_HMIN", f64::NAN).is_err());
-        assert!(p.set("DS_HMIN", 1e9).is_err());
-        assert!(p.set("NOPE", 1.0).is_err());
+        assert_eq!(p.get(Param::Enable), 0.0);
+        p.set(Param::HMin, 2.5).unwrap();
+        p.set_by_name("DS_ENABLE", 1.0).unwrap();
+        assert!(p.set(Param::HMin, f64::NAN).is_err());
+        assert!(p.set(Param::HMin, 1e9).is_err());
+        assert!(p.set_by_name("NOPE", 1.0).is_err());
+        assert_eq!(p.get(Param::HMin), 2.5, "a refused set changes nothing");
         let (q, _) = Params::new(&cfg, false);
-        assert_eq!(q.get("DS_HMIN"), 2.5);
-        assert_eq!(q.get("DS_ENABLE"), 1.0);
+        assert_eq!(q.get(Param::HMin), 2.5);
+        assert_eq!(q.get(Param::Enable), 1.0);
         let _ = std::fs::remove_dir_all(dir);
     }
 }

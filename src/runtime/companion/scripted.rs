@@ -1,0 +1,489 @@
+//! Scripted message sequences through the core, without sockets: every disengage trigger,
+//! the end of a recovery, no re-engage during a recovery, refused inputs and parameters.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use super::engagement::{Engagement, Wait};
+use super::params::Param;
+use super::plan::{steady_circle, Plan};
+use super::planner::PlanOutcome;
+use super::{Companion, Options, PLANE_MODE_GUIDED, PLANE_MODE_LOITER};
+use crate::physics::dynamics::{Aircraft, FlightModel};
+use crate::physics::wind::{WindField, WindProfile};
+use mavlink::dialects::ardupilotmega as apm;
+use mavlink::MavHeader;
+use std::time::{Duration, Instant};
+
+/// The autopilot side of a script: its clock, its state, and the core under test.
+pub struct Script {
+    /// The core.
+    pub core: Companion,
+    t0: Instant,
+    /// Flight time, s (the script runs the autopilot's clock at the wall clock's rate).
+    pub t_s: f64,
+    /// Mode in the heartbeats.
+    pub mode: u32,
+    /// Height, m.
+    pub h_m: f64,
+    /// Climb rate, m/s.
+    pub climb_mps: f64,
+    /// Airspeed, m/s.
+    pub airspeed_mps: f64,
+    /// Yaw, rad.
+    pub yaw_rad: f64,
+    /// Everything the core sent.
+    pub sent: Vec<apm::MavMessage>,
+}
+
+const AP: MavHeader = MavHeader {
+    system_id: 1,
+    component_id: 1,
+    sequence: 0,
+};
+
+const GCS: MavHeader = MavHeader {
+    system_id: 255,
+    component_id: 190,
+    sequence: 0,
+};
+
+/// Options of a scripted core: the shipped settings, `--engage`.
+pub fn options() -> Options {
+    Options {
+        connect: String::new(),
+        aircraft: crate::config::aircraft::load_or_default(None).unwrap(),
+        config: crate::config::companion::load_or_default(None).unwrap(),
+        tlog_dir: None,
+        engage: true,
+        signing: None,
+        max_wall_s: None,
+        max_flight_s: None,
+        plan_cache: None,
+        status_every_s: None,
+    }
+}
+
+/// A level circle at 12 m/s and 20 m, gaining `gain_w` over its no-wind comparison.
+pub fn circle_plan(gain_w: f64) -> Plan {
+    let model = FlightModel::new(Aircraft::paper(), WindField::new(WindProfile::PAPER));
+    let mut p = steady_circle(&model, 12.0, 20.0, 0.4, 40);
+    p.no_wind_power_w = Some(p.avg_net_power_w - gain_w);
+    p
+}
+
+impl Script {
+    /// A core with the shipped settings and `--engage`.
+    pub fn new() -> Script {
+        Script::with(options())
+    }
+
+    /// A core with these options.
+    pub fn with(opts: Options) -> Script {
+        let t0 = Instant::now();
+        let (core, _) = Companion::new(opts, t0);
+        Script {
+            core,
+            t0,
+            t_s: 0.0,
+            mode: PLANE_MODE_GUIDED,
+            h_m: 20.0,
+            climb_mps: 0.0,
+            airspeed_mps: 12.0,
+            yaw_rad: 1.0,
+            sent: Vec::new(),
+        }
+    }
+
+    /// Wall time now.
+    pub fn now(&self) -> Instant {
+        self.t0 + Duration::from_secs_f64(self.t_s)
+    }
+
+    fn boot_ms(&self) -> u32 {
+        (self.t_s * 1e3) as u32
+    }
+
+    /// Deliver one message from `from`.
+    pub fn send_from(&mut self, from: MavHeader, msg: apm::MavMessage) {
+        let now = self.now();
+        self.core.on_message(&from, &msg, now);
+        self.drain();
+    }
+
+    /// Deliver one message from the autopilot.
+    pub fn send(&mut self, msg: apm::MavMessage) {
+        self.send_from(AP, msg)
+    }
+
+    fn drain(&mut self) {
+        self.sent.extend(self.core.take_outbox());
+    }
+
+    /// The autopilot's heartbeat in the current mode.
+    pub fn heartbeat(&mut self) {
+        let mode = self.mode;
+        self.send(apm::MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
+            custom_mode: mode,
+            mavtype: apm::MavType::MAV_TYPE_FIXED_WING,
+            autopilot: apm::MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+            base_mode: apm::MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+                | apm::MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED,
+            system_status: apm::MavState::MAV_STATE_ACTIVE,
+            mavlink_version: 3,
+        }));
+    }
+
+    /// Position, airspeed and attitude (the state streams), in that order.
+    pub fn state(&mut self) {
+        let ms = self.boot_ms();
+        self.send(apm::MavMessage::GLOBAL_POSITION_INT(
+            apm::GLOBAL_POSITION_INT_DATA {
+                time_boot_ms: ms,
+                lat: 450_000_000,
+                lon: 10_000_000,
+                relative_alt: (self.h_m * 1e3) as i32,
+                alt: (self.h_m * 1e3) as i32,
+                vz: (-self.climb_mps * 100.0) as i16,
+                ..apm::GLOBAL_POSITION_INT_DATA::DEFAULT
+            },
+        ));
+        self.send(apm::MavMessage::VFR_HUD(apm::VFR_HUD_DATA {
+            airspeed: self.airspeed_mps as f32,
+            ..apm::VFR_HUD_DATA::DEFAULT
+        }));
+        self.send(apm::MavMessage::ATTITUDE(apm::ATTITUDE_DATA {
+            time_boot_ms: ms,
+            roll: 0.3,
+            pitch: 0.05,
+            yaw: self.yaw_rad as f32,
+            ..apm::ATTITUDE_DATA::DEFAULT
+        }));
+    }
+
+    /// One clock tick of the core (plan requests are dropped: plans come from
+    /// [`Script::plan`]).
+    pub fn tick(&mut self) {
+        let now = self.now();
+        let _ = self.core.on_tick(now, Some(now));
+        self.drain();
+    }
+
+    /// Advance the flight time by `dt_s` with state messages and a tick every 40 ms (the
+    /// heading turning with the circle) and a heartbeat every second.
+    pub fn fly(&mut self, dt_s: f64) {
+        let end = self.t_s + dt_s;
+        let mut next_hb = self.t_s;
+        while self.t_s < end {
+            self.t_s += 0.04;
+            self.h_m += self.climb_mps * 0.04;
+            self.yaw_rad = (self.yaw_rad + 0.04 * 0.4).rem_euclid(std::f64::consts::TAU);
+            if self.t_s >= next_hb {
+                self.heartbeat();
+                next_hb += 1.0;
+            }
+            self.state();
+            self.tick();
+        }
+    }
+
+    /// Hand the core a finished solve.
+    pub fn plan(&mut self, p: Plan) {
+        let nw = p.no_wind_power_w;
+        let out = PlanOutcome {
+            plan: Some(p),
+            no_wind_power_w: nw,
+            message: String::new(),
+            solve_ms: 1.0,
+            warm: None,
+            warm_no_wind: None,
+        };
+        let now = self.now();
+        self.core.on_plan(out, now);
+        self.drain();
+    }
+
+    /// Link up in GUIDED, a gaining plan, state at the join point: engaged.
+    pub fn engaged() -> Script {
+        let mut s = Script::new();
+        s.heartbeat();
+        s.fly(0.5);
+        s.plan(circle_plan(5.0));
+        s.fly(0.5);
+        assert!(s.core.engaged(), "{:?}", s.core.engagement());
+        s
+    }
+
+    /// STATUSTEXTs sent so far.
+    pub fn texts(&self) -> Vec<String> {
+        self.sent
+            .iter()
+            .filter_map(|m| match m {
+                apm::MavMessage::STATUSTEXT(t) => Some(t.text.to_str().unwrap_or("").to_string()),
+                _ => None,
+            })
+            .collect()
+    }
+
+    /// Attitude targets sent so far.
+    pub fn setpoints(&self) -> usize {
+        self.sent
+            .iter()
+            .filter(|m| matches!(m, apm::MavMessage::SET_ATTITUDE_TARGET(_)))
+            .count()
+    }
+
+    /// Forget what was sent.
+    pub fn clear(&mut self) {
+        self.sent.clear();
+    }
+
+    /// A PARAM_SET from a ground station to the companion.
+    pub fn param_set(&mut self, name: &str, value: f32) {
+        self.send_from(
+            GCS,
+            apm::MavMessage::PARAM_SET(apm::PARAM_SET_DATA {
+                param_value: value,
+                target_system: 1,
+                target_component: 191,
+                param_id: name.into(),
+                param_type: apm::MavParamType::MAV_PARAM_TYPE_REAL32,
+            }),
+        );
+    }
+
+    /// PARAM_VALUEs sent for `name`.
+    pub fn param_values(&self, name: &str) -> Vec<f32> {
+        self.sent
+            .iter()
+            .filter_map(|m| match m {
+                apm::MavMessage::PARAM_VALUE(p) if p.param_id.to_str().ok() == Some(name) => {
+                    Some(p.param_value)
+                }
+                _ => None,
+            })
+            .collect()
+    }
+}
+
+fn recovering(s: &Script) -> bool {
+    matches!(s.core.engagement(), Engagement::Recovering(_))
+}
+
+#[test]
+fn a_mode_change_disengages_at_once_without_a_recovery() {
+    let mut s = Script::engaged();
+    s.clear();
+    s.mode = PLANE_MODE_LOITER;
+    s.heartbeat();
+    assert!(!s.core.engaged());
+    assert!(
+        s.texts().iter().any(|t| t == "DS off: mode LOITER"),
+        "{:?}",
+        s.texts()
+    );
+    // Out of GUIDED the autopilot flies its own loiter: no recovery targets.
+    s.clear();
+    s.fly(1.0);
+    assert_eq!(s.setpoints(), 0);
+    assert_eq!(s.core.describe(), "ready: waiting for GUIDED (now LOITER)");
+}
+
+#[test]
+fn ds_enable_zero_disengages_and_recovers_in_guided() {
+    let mut s = Script::engaged();
+    s.param_set("DS_ENABLE", 0.0);
+    assert!(recovering(&s), "{:?}", s.core.engagement());
+    assert!(s.texts().iter().any(|t| t == "DS off: DS_ENABLE=0"));
+    assert_eq!(s.param_values("DS_ENABLE"), vec![0.0]);
+    s.fly(6.0);
+    assert!(!s.core.engaged(), "re-engaged with DS_ENABLE = 0");
+    assert!(matches!(
+        s.core.engagement(),
+        Engagement::Standby(Wait::Enable)
+    ));
+}
+
+#[test]
+fn heartbeat_loss_disengages() {
+    let mut s = Script::engaged();
+    // Attitude keeps coming, heartbeats and every other frame stop for 4 s.
+    s.t_s += 4.0;
+    let now = s.now();
+    let _ = s.core.on_tick(now, Some(now - Duration::from_secs(4)));
+    s.drain();
+    assert_eq!(s.core.engagement(), &Engagement::NoLink);
+    assert!(s
+        .texts()
+        .iter()
+        .any(|t| t == "DS off: autopilot heartbeat lost"));
+}
+
+#[test]
+fn low_height_disengages_into_a_recovery_that_ends_once_clear_and_climbing() {
+    let mut s = Script::engaged();
+    let floor = s.core.params().floor_m();
+    s.h_m = floor - 0.2;
+    s.climb_mps = 0.0;
+    s.clear();
+    s.state();
+    assert!(recovering(&s));
+    assert!(s.texts().iter().any(|t| t.starts_with("DS off: height")));
+    // Recovery targets: wings level, full throttle.
+    s.clear();
+    s.fly(0.2);
+    let rec: Vec<_> = s
+        .sent
+        .iter()
+        .filter_map(|m| match m {
+            apm::MavMessage::SET_ATTITUDE_TARGET(a) => Some(a.thrust),
+            _ => None,
+        })
+        .collect();
+    assert!(!rec.is_empty() && rec.iter().all(|&t| t == 1.0), "{rec:?}");
+    // Climbing back to 20 m: the recovery ends with a STATUSTEXT, then it may engage again.
+    s.h_m = 20.0;
+    s.climb_mps = 1.0;
+    s.fly(1.0);
+    assert!(
+        s.texts().iter().any(|t| t.starts_with("DS recovered")),
+        "{:?}",
+        s.texts()
+    );
+    s.climb_mps = 0.0;
+    s.fly(0.5);
+    assert!(s.core.engaged(), "{:?}", s.core.engagement());
+    assert_eq!(s.core.summary().recoveries, 1);
+}
+
+#[test]
+fn no_re_engage_while_a_recovery_runs() {
+    let mut s = Script::engaged();
+    s.h_m = 0.5;
+    s.state();
+    assert!(recovering(&s));
+    // Back at the join point at once, but still descending: no engagement until the
+    // recovery has ended (clear of the floor and climbing, at least its minimum time).
+    s.h_m = 20.0;
+    s.climb_mps = -0.5;
+    s.clear();
+    s.fly(super::RECOVERY_MAX_S - 0.2);
+    assert!(recovering(&s), "{:?}", s.core.engagement());
+    assert!(!s.texts().iter().any(|t| t.starts_with("DS engaged")));
+    // Its longest duration: then it ends whatever the climb.
+    s.fly(0.5);
+    assert!(!recovering(&s));
+    assert!(s.texts().iter().any(|t| t.starts_with("DS recovered")));
+}
+
+#[test]
+fn a_dive_whose_pull_out_would_reach_the_floor_disengages_above_it() {
+    let mut s = Script::engaged();
+    let floor = s.core.params().floor_m();
+    s.h_m = floor + 2.0;
+    s.climb_mps = -8.0;
+    let m = crate::runtime::companion::tracker::Measured {
+        airspeed_mps: s.airspeed_mps,
+        yaw_rad: s.yaw_rad,
+        h_m: s.h_m,
+        climb_mps: s.climb_mps,
+        roll_rad: 0.3,
+    };
+    let ac = options().aircraft.aircraft();
+    let po = super::tracker::pull_out_height_m(&ac, 9.80665, 0.25, &m);
+    assert!(
+        po < floor,
+        "scenario: pull-out {po} above the floor {floor}"
+    );
+    s.state();
+    assert!(recovering(&s));
+    assert!(
+        s.texts().iter().any(|t| t.contains("pull-out")),
+        "{:?}",
+        s.texts()
+    );
+}
+
+#[test]
+fn a_plan_that_gains_nothing_disengages_and_stays_off() {
+    let mut s = Script::engaged();
+    s.plan(circle_plan(-1.0));
+    assert!(recovering(&s));
+    assert!(s.texts().iter().any(|t| t == "DS off: DS gains nothing"));
+    s.fly(6.0);
+    assert!(matches!(
+        s.core.engagement(),
+        Engagement::Standby(Wait::NoGain(_))
+    ));
+    assert!(
+        s.core.describe().starts_with("no gain: "),
+        "{}",
+        s.core.describe()
+    );
+}
+
+#[test]
+fn non_finite_attitude_is_refused_and_sends_no_setpoint() {
+    let mut s = Script::engaged();
+    let before = s.core.summary().rejected_values;
+    s.clear();
+    s.send(apm::MavMessage::ATTITUDE(apm::ATTITUDE_DATA {
+        time_boot_ms: (s.t_s * 1e3) as u32,
+        roll: f32::NAN,
+        pitch: 0.0,
+        yaw: 1.0,
+        ..apm::ATTITUDE_DATA::DEFAULT
+    }));
+    assert_eq!(s.setpoints(), 0);
+    assert_eq!(s.core.summary().rejected_values, before + 1);
+    assert!(s.core.engaged());
+    // An airspeed out of range leaves the last good one.
+    s.send(apm::MavMessage::VFR_HUD(apm::VFR_HUD_DATA {
+        airspeed: f32::INFINITY,
+        ..apm::VFR_HUD_DATA::DEFAULT
+    }));
+    assert_eq!(s.core.vehicle().airspeed_mps, Some(12.0));
+}
+
+#[test]
+fn parameter_sets_are_range_checked_and_always_answered() {
+    let mut s = Script::new();
+    s.heartbeat();
+    let h0 = s.core.params().get(Param::HMin);
+    for bad in [f32::NAN, f32::INFINITY, 1e9, -3.0] {
+        s.clear();
+        s.param_set("DS_HMIN", bad);
+        assert_eq!(s.core.params().get(Param::HMin), h0, "{bad} accepted");
+        assert_eq!(s.param_values("DS_HMIN"), vec![h0 as f32], "{bad}: no ack");
+        assert!(s.texts().iter().any(|t| t.starts_with("param refused")));
+    }
+    s.clear();
+    s.param_set("DS_HMIN", 3.0);
+    assert_eq!(s.core.params().get(Param::HMin), 3.0);
+    assert_eq!(s.param_values("DS_HMIN"), vec![3.0]);
+    assert!(s.texts().is_empty());
+    s.clear();
+    s.param_set("DS_NOSUCH", 1.0);
+    assert!(s.texts().iter().any(|t| t.contains("unknown DS_NOSUCH")));
+}
+
+#[test]
+fn the_console_says_what_it_waits_for() {
+    let mut s = Script::new();
+    assert!(s.core.describe().starts_with("no link"));
+    s.mode = PLANE_MODE_LOITER;
+    s.heartbeat();
+    s.fly(0.2);
+    assert_eq!(s.core.describe(), "idle: waiting for GUIDED (now LOITER)");
+    s.plan(circle_plan(5.0));
+    s.fly(0.2);
+    assert_eq!(s.core.describe(), "ready: waiting for GUIDED (now LOITER)");
+    s.mode = PLANE_MODE_GUIDED;
+    s.h_m = 60.0;
+    s.fly(1.1);
+    assert!(
+        s.core
+            .describe()
+            .starts_with("ready: approaching the join point"),
+        "{}",
+        s.core.describe()
+    );
+}

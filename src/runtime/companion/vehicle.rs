@@ -1,0 +1,506 @@
+//! Input validation: autopilot messages checked (finite, in range) into a [`VehicleState`].
+//! Nothing here decides anything; a value that fails a check is refused and counted, and
+//! the state keeps its last good value.
+
+use crate::physics::frames::wrap_2pi;
+use mavlink::dialects::ardupilotmega as apm;
+use std::time::Instant;
+
+/// The autopilot's clock: its `time_boot_ms` extrapolated with the measured ratio of its
+/// clock to the wall clock (1 on a real aircraft, N under a SITL at speed-up N).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct VehicleClock {
+    boot_s: f64,
+    at: Option<Instant>,
+    rate: f64,
+    anchor: Option<(f64, Instant)>,
+}
+
+impl VehicleClock {
+    /// A new `time_boot_ms` received at wall time `now`.
+    pub fn update(&mut self, boot_ms: u32, now: Instant) {
+        let b = boot_ms as f64 * 1e-3;
+        if let Some((b0, w0)) = self.anchor {
+            let dw = now.saturating_duration_since(w0).as_secs_f64();
+            if b < b0 {
+                self.anchor = Some((b, now));
+            } else if dw >= 0.5 {
+                let r = ((b - b0) / dw).clamp(0.05, 2000.0);
+                self.rate = if self.rate > 0.0 {
+                    0.5 * self.rate + 0.5 * r
+                } else {
+                    r
+                };
+                self.anchor = Some((b, now));
+            }
+        } else {
+            self.anchor = Some((b, now));
+        }
+        self.boot_s = b;
+        self.at = Some(now);
+    }
+
+    /// Flight seconds per wall second (1 until measured).
+    pub fn rate(&self) -> f64 {
+        if self.rate > 0.0 {
+            self.rate
+        } else {
+            1.0
+        }
+    }
+
+    /// Has any `time_boot_ms` arrived?
+    pub fn known(&self) -> bool {
+        self.at.is_some()
+    }
+
+    /// Flight time at wall time `now` (extrapolated), s.
+    pub fn now(&self, now: Instant) -> f64 {
+        match self.at {
+            Some(at) => self.boot_s + now.saturating_duration_since(at).as_secs_f64() * self.rate(),
+            None => 0.0,
+        }
+    }
+}
+
+/// Where the height above ground comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum HeightSource {
+    /// GLOBAL_POSITION_INT `relative_alt` (the autopilot's baro/GPS height above home).
+    #[default]
+    RelativeAlt,
+    /// A downward rangefinder (DISTANCE_SENSOR) within its valid range.
+    Rangefinder,
+}
+
+impl HeightSource {
+    /// A short name for logs.
+    pub fn name(self) -> &'static str {
+        match self {
+            HeightSource::RelativeAlt => "relative altitude",
+            HeightSource::Rangefinder => "rangefinder",
+        }
+    }
+}
+
+/// The message streams the companion requests and needs, with their MAVLink ids.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Stream {
+    /// ATTITUDE (#30): roll, pitch, yaw; paces the setpoints.
+    Attitude,
+    /// GLOBAL_POSITION_INT (#33): position, height, climb rate.
+    Position,
+    /// VFR_HUD (#74): airspeed.
+    Airspeed,
+    /// WIND (#168).
+    Wind,
+    /// BATTERY_STATUS (#147).
+    Battery,
+    /// SYSTEM_TIME (#2): UTC for the sun.
+    Time,
+}
+
+impl Stream {
+    /// Every stream, in request order.
+    pub const ALL: [Stream; 6] = [
+        Stream::Attitude,
+        Stream::Position,
+        Stream::Airspeed,
+        Stream::Wind,
+        Stream::Battery,
+        Stream::Time,
+    ];
+
+    /// MAVLink message id.
+    pub fn id(self) -> u32 {
+        match self {
+            Stream::Attitude => 30,
+            Stream::Position => 33,
+            Stream::Airspeed => 74,
+            Stream::Wind => 168,
+            Stream::Battery => 147,
+            Stream::Time => 2,
+        }
+    }
+
+    /// Message name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Stream::Attitude => "ATTITUDE",
+            Stream::Position => "GLOBAL_POSITION_INT",
+            Stream::Airspeed => "VFR_HUD",
+            Stream::Wind => "WIND",
+            Stream::Battery => "BATTERY_STATUS",
+            Stream::Time => "SYSTEM_TIME",
+        }
+    }
+
+    /// The stream a message belongs to.
+    pub fn of(msg: &apm::MavMessage) -> Option<Stream> {
+        Some(match msg {
+            apm::MavMessage::ATTITUDE(_) => Stream::Attitude,
+            apm::MavMessage::GLOBAL_POSITION_INT(_) => Stream::Position,
+            apm::MavMessage::VFR_HUD(_) => Stream::Airspeed,
+            apm::MavMessage::WIND(_) | apm::MavMessage::WIND_COV(_) => Stream::Wind,
+            apm::MavMessage::BATTERY_STATUS(_) => Stream::Battery,
+            apm::MavMessage::SYSTEM_TIME(_) => Stream::Time,
+            _ => return None,
+        })
+    }
+}
+
+/// Arrival statistics of one stream, in flight time.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StreamStat {
+    /// Flight time of the last message, s.
+    pub last_s: Option<f64>,
+    /// Measured rate over the last complete window, Hz (None until one window passed).
+    pub rate_hz: Option<f64>,
+    window_start_s: Option<f64>,
+    window_count: u32,
+}
+
+/// Length of the window the stream rates are measured over, s of flight time.
+pub const RATE_WINDOW_S: f64 = 2.0;
+
+impl StreamStat {
+    fn arrive(&mut self, t_s: f64) {
+        self.last_s = Some(t_s);
+        match self.window_start_s {
+            Some(t0) if t_s < t0 => {
+                self.window_start_s = Some(t_s);
+                self.window_count = 0;
+            }
+            Some(t0) if t_s - t0 >= RATE_WINDOW_S => {
+                self.rate_hz = Some((self.window_count + 1) as f64 / (t_s - t0));
+                self.window_start_s = Some(t_s);
+                self.window_count = 0;
+            }
+            Some(_) => self.window_count += 1,
+            None => {
+                self.window_start_s = Some(t_s);
+                self.window_count = 0;
+            }
+        }
+    }
+
+    /// The rate at flight time `t_s`: the measured one, lowered when nothing arrived for
+    /// longer than a window (a stream that stopped reads as slow, not as its old rate).
+    pub fn rate_at(&self, t_s: f64) -> Option<f64> {
+        let r = self.rate_hz?;
+        let since = t_s - self.last_s?;
+        if since > RATE_WINDOW_S {
+            Some(r.min(1.0 / since))
+        } else {
+            Some(r)
+        }
+    }
+}
+
+/// Downward rangefinder reading.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Range {
+    /// Distance to the ground, m.
+    pub distance_m: f64,
+    /// Flight time of the reading, s.
+    pub at_s: f64,
+}
+
+/// What we know about the vehicle: only values that passed their checks.
+#[derive(Debug, Clone, Default)]
+pub struct VehicleState {
+    /// Autopilot system id (from its first vehicle heartbeat).
+    pub sysid: Option<u8>,
+    /// Autopilot component id.
+    pub compid: u8,
+    /// Custom mode of the last heartbeat.
+    pub mode: Option<u32>,
+    /// Armed flag of the last heartbeat.
+    pub armed: bool,
+    /// Wall time of the last heartbeat.
+    pub last_hb_wall: Option<Instant>,
+    /// Heartbeats arrive (and have not timed out).
+    pub link_up: bool,
+    /// Latitude, deg.
+    pub lat_deg: Option<f64>,
+    /// Longitude, deg.
+    pub lon_deg: Option<f64>,
+    /// Height above ground from [`VehicleState::height_source`], m.
+    pub h_m: Option<f64>,
+    /// Where `h_m` comes from.
+    pub height_source: HeightSource,
+    /// Last downward rangefinder reading (DISTANCE_SENSOR), when one reports.
+    pub range: Option<Range>,
+    /// Climb rate, m/s (up positive).
+    pub climb_mps: f64,
+    /// Roll, rad.
+    pub roll_rad: f64,
+    /// Pitch, rad.
+    pub pitch_rad: f64,
+    /// True yaw, rad in `[0, 2 pi)`.
+    pub yaw_rad: Option<f64>,
+    /// Airspeed, m/s.
+    pub airspeed_mps: Option<f64>,
+    /// UTC minus the autopilot's boot clock, s.
+    pub unix_offset_s: Option<f64>,
+    /// Battery state of charge 0..1 (NaN when unknown).
+    pub soc: f64,
+    /// Integrated electrical energy consumed (V x I of instance 0), J.
+    pub consumed_j: f64,
+    /// The autopilot's own counter, hJ.
+    pub energy_consumed_hj: Option<i32>,
+    /// Flight time of the last instance-0 BATTERY_STATUS, s.
+    pub last_batt_flight_s: Option<f64>,
+    /// Panel power (instance 1, an MPPT's input), W.
+    pub solar_w: Option<f64>,
+    /// Arrival statistics per stream.
+    pub streams: std::collections::HashMap<Stream, StreamStat>,
+}
+
+/// What one validated message changed.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Input {
+    /// Nothing the core reacts to.
+    None,
+    /// A new attitude (the setpoint clock).
+    Attitude,
+    /// A new position and height.
+    Position,
+    /// A wind sample (speed and FROM direction) at the current height.
+    Wind {
+        /// Height, m (NaN when unknown).
+        h_m: f64,
+        /// Speed, m/s.
+        speed_mps: f64,
+        /// FROM direction, rad.
+        from_rad: f64,
+    },
+    /// A wind sample as a NED vector (WIND_COV).
+    WindNed {
+        /// Height, m (NaN when unknown).
+        h_m: f64,
+        /// North component (air moving TO), m/s.
+        n_mps: f64,
+        /// East component, m/s.
+        e_mps: f64,
+    },
+    /// Panel power measured (BATTERY_STATUS instance 1), W.
+    Solar(f64),
+    /// A value failed its check.
+    Rejected(String),
+}
+
+fn finite(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
+}
+
+impl VehicleState {
+    /// An empty state.
+    pub fn new() -> VehicleState {
+        VehicleState {
+            soc: f64::NAN,
+            ..Default::default()
+        }
+    }
+
+    /// Check one message from the autopilot (not HEARTBEAT) and store what passes. `t_s` is
+    /// the flight time after the message's own `time_boot_ms` was taken into the clock.
+    pub fn ingest(&mut self, msg: &apm::MavMessage, t_s: f64) -> Input {
+        if let Some(s) = Stream::of(msg) {
+            self.streams.entry(s).or_default().arrive(t_s);
+        }
+        match msg {
+            apm::MavMessage::ATTITUDE(a) => {
+                let vals = [a.roll, a.pitch, a.yaw].map(|x| finite(x as f64));
+                if let [Some(r), Some(p), Some(y)] = vals {
+                    if r.abs() <= 3.2 && p.abs() <= 1.6 && y.abs() <= 7.0 {
+                        self.roll_rad = r;
+                        self.pitch_rad = p;
+                        self.yaw_rad = Some(wrap_2pi(y));
+                        return Input::Attitude;
+                    }
+                }
+                Input::Rejected(format!("ATTITUDE {} {} {}", a.roll, a.pitch, a.yaw))
+            }
+            apm::MavMessage::GLOBAL_POSITION_INT(g) => {
+                let lat = g.lat as f64 * 1e-7;
+                let lon = g.lon as f64 * 1e-7;
+                let h = g.relative_alt as f64 * 1e-3;
+                if lat.abs() <= 90.0 && lon.abs() <= 180.0 && h.abs() < 20000.0 {
+                    self.lat_deg = Some(lat);
+                    self.lon_deg = Some(lon);
+                    if self.height_source == HeightSource::RelativeAlt {
+                        self.h_m = Some(h);
+                    }
+                    self.climb_mps = -(g.vz as f64) * 0.01;
+                    Input::Position
+                } else {
+                    Input::Rejected(format!("GLOBAL_POSITION_INT lat {lat} lon {lon} h {h} m"))
+                }
+            }
+            apm::MavMessage::VFR_HUD(h) => match finite(h.airspeed as f64) {
+                Some(a) if (0.0..150.0).contains(&a) => {
+                    self.airspeed_mps = Some(a);
+                    Input::None
+                }
+                _ => Input::Rejected(format!("VFR_HUD airspeed {}", h.airspeed)),
+            },
+            apm::MavMessage::SYSTEM_TIME(t) => {
+                if t.time_unix_usec > 1_000_000_000_000_000 {
+                    self.unix_offset_s =
+                        Some(t.time_unix_usec as f64 * 1e-6 - t.time_boot_ms as f64 * 1e-3);
+                }
+                Input::None
+            }
+            apm::MavMessage::WIND(w) => Input::Wind {
+                h_m: self.h_m.unwrap_or(f64::NAN),
+                speed_mps: w.speed as f64,
+                from_rad: (w.direction as f64).to_radians(),
+            },
+            apm::MavMessage::WIND_COV(w) => Input::WindNed {
+                h_m: self.h_m.unwrap_or(f64::NAN),
+                n_mps: w.wind_x as f64,
+                e_mps: w.wind_y as f64,
+            },
+            apm::MavMessage::DISTANCE_SENSOR(d) => {
+                let down =
+                    d.orientation == apm::MavSensorOrientation::MAV_SENSOR_ROTATION_PITCH_270;
+                let cm = d.current_distance;
+                if down && cm >= d.min_distance && cm <= d.max_distance && d.max_distance > 0 {
+                    self.range = Some(Range {
+                        distance_m: cm as f64 * 0.01,
+                        at_s: t_s,
+                    });
+                    Input::None
+                } else if down {
+                    Input::Rejected(format!(
+                        "DISTANCE_SENSOR {cm} cm outside {}..{} cm",
+                        d.min_distance, d.max_distance
+                    ))
+                } else {
+                    Input::None
+                }
+            }
+            apm::MavMessage::BATTERY_STATUS(b) => self.battery(b, t_s),
+            _ => Input::None,
+        }
+    }
+
+    fn battery(&mut self, b: &apm::BATTERY_STATUS_DATA, t: f64) -> Input {
+        let mv = b.voltages[0];
+        let volts = if mv != u16::MAX {
+            mv as f64 * 1e-3
+        } else {
+            f64::NAN
+        };
+        let amps = if b.current_battery != -1 {
+            b.current_battery as f64 * 0.01
+        } else {
+            f64::NAN
+        };
+        if !(volts.is_finite() && amps.is_finite() && (0.0..1000.0).contains(&volts)) {
+            return Input::Rejected(format!("BATTERY_STATUS id {} {volts} V {amps} A", b.id));
+        }
+        match b.id {
+            0 => {
+                let p = volts * amps;
+                if let Some(t0) = self.last_batt_flight_s {
+                    let dt = (t - t0).clamp(0.0, 5.0);
+                    self.consumed_j += p * dt;
+                }
+                self.last_batt_flight_s = Some(t);
+                if b.energy_consumed >= 0 {
+                    self.energy_consumed_hj = Some(b.energy_consumed);
+                }
+                if (0..=100).contains(&b.battery_remaining) {
+                    self.soc = b.battery_remaining as f64 / 100.0;
+                }
+                Input::None
+            }
+            1 => {
+                let p = (volts * amps).abs();
+                self.solar_w = Some(p);
+                Input::Solar(p)
+            }
+            _ => Input::None,
+        }
+    }
+
+    /// The measured state the tracker needs (None while airspeed, yaw or height is missing).
+    pub fn measured(&self) -> Option<super::tracker::Measured> {
+        Some(super::tracker::Measured {
+            airspeed_mps: self.airspeed_mps?,
+            yaw_rad: self.yaw_rad?,
+            h_m: self.h_m?,
+            climb_mps: self.climb_mps,
+            roll_rad: self.roll_rad,
+        })
+    }
+
+    /// Arrival statistics of a stream.
+    pub fn stream(&self, s: Stream) -> StreamStat {
+        self.streams.get(&s).copied().unwrap_or_default()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    #[test]
+    fn non_finite_and_out_of_range_inputs_are_refused_and_keep_the_last_good_value() {
+        let mut v = VehicleState::new();
+        let att = |r: f32| {
+            apm::MavMessage::ATTITUDE(apm::ATTITUDE_DATA {
+                roll: r,
+                pitch: 0.1,
+                yaw: 1.0,
+                ..apm::ATTITUDE_DATA::DEFAULT
+            })
+        };
+        assert_eq!(v.ingest(&att(0.2), 0.0), Input::Attitude);
+        assert!(matches!(v.ingest(&att(f32::NAN), 0.1), Input::Rejected(_)));
+        assert!(matches!(v.ingest(&att(9.0), 0.2), Input::Rejected(_)));
+        assert_eq!(v.roll_rad, 0.2f32 as f64);
+        let hud = |a: f32| {
+            apm::MavMessage::VFR_HUD(apm::VFR_HUD_DATA {
+                airspeed: a,
+                ..apm::VFR_HUD_DATA::DEFAULT
+            })
+        };
+        assert_eq!(v.ingest(&hud(12.0), 0.3), Input::None);
+        for bad in [f32::NAN, f32::INFINITY, -1.0, 500.0] {
+            assert!(matches!(v.ingest(&hud(bad), 0.4), Input::Rejected(_)));
+        }
+        assert_eq!(v.airspeed_mps, Some(12.0));
+        let pos = |lat: i32| {
+            apm::MavMessage::GLOBAL_POSITION_INT(apm::GLOBAL_POSITION_INT_DATA {
+                lat,
+                relative_alt: 30_000,
+                ..apm::GLOBAL_POSITION_INT_DATA::DEFAULT
+            })
+        };
+        assert_eq!(v.ingest(&pos(450_000_000), 0.5), Input::Position);
+        assert!(matches!(v.ingest(&pos(i32::MAX), 0.6), Input::Rejected(_)));
+        assert_eq!(v.lat_deg, Some(45.0));
+        assert_eq!(v.h_m, Some(30.0));
+    }
+
+    #[test]
+    fn stream_rates_are_measured_in_flight_time_and_a_stopped_stream_reads_slow() {
+        let mut v = VehicleState::new();
+        let m = apm::MavMessage::VFR_HUD(apm::VFR_HUD_DATA {
+            airspeed: 12.0,
+            ..apm::VFR_HUD_DATA::DEFAULT
+        });
+        for k in 0..=100 {
+            v.ingest(&m, k as f64 * 0.04);
+        }
+        let s = v.stream(Stream::Airspeed);
+        let r = s.rate_at(4.0).unwrap();
+        assert!((r - 25.0).abs() < 1.0, "{r}");
+        assert!(s.rate_at(14.0).unwrap() <= 0.1);
+        assert!(v.stream(Stream::Wind).rate_at(4.0).is_none());
+    }
+}
