@@ -40,9 +40,12 @@ enum Command {
     Log(cli::log::Command),
     /// A whole simulated flight: SITL plant + companion on loopback UDP, with summary and plot.
     Demo(cli::demo::Args),
-    /// Benchmarks that print figures (solver, mission sweeps, companion).
+    /// Benchmarks that print figures (solver, mission sweeps, companion, quality).
     #[command(subcommand)]
     Bench(cli::bench::Command),
+    /// The quality condition set and its slow best-known search (docs/quality.md).
+    #[command(subcommand)]
+    Quality(cli::quality::Command),
 }
 
 /// Exit status of a process killed by SIGPIPE (128 + 13), what `yes | head` reports.
@@ -84,6 +87,7 @@ fn main() -> std::process::ExitCode {
         Command::Log(c) => cli::log::run(c),
         Command::Demo(a) => cli::demo::run(a),
         Command::Bench(c) => cli::bench::run(c),
+        Command::Quality(c) => cli::quality::run(c),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

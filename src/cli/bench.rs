@@ -9,6 +9,8 @@ pub enum Command {
     Mission(crate::cli::study::BenchArgs),
     /// The companion in the loop with the SITL plant: CPU, memory, latency.
     Companion(crate::cli::companion::BenchArgs),
+    /// The production path against the best known cycles of the quality set.
+    Quality(crate::cli::quality::BenchArgs),
 }
 
 /// Run.
@@ -17,5 +19,6 @@ pub fn run(c: Command) -> anyhow::Result<()> {
         Command::Optimizer(a) => crate::cli::optimize::bench(a),
         Command::Mission(a) => crate::cli::study::bench(a),
         Command::Companion(a) => crate::cli::companion::bench(a),
+        Command::Quality(a) => crate::cli::quality::bench(a),
     }
 }

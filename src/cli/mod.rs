@@ -8,6 +8,7 @@ pub mod log;
 pub mod mission;
 pub mod optimize;
 pub mod params;
+pub mod quality;
 pub mod size;
 pub mod study;
 pub mod sun;

@@ -34,7 +34,9 @@
 
 pub mod export;
 pub mod guess;
+pub mod quality;
 pub mod robust;
+pub mod search;
 pub mod sqp;
 pub mod transcription;
 

@@ -1,0 +1,668 @@
+//! `dynsoar quality search` (the slow best-known search over the quality condition set, which
+//! writes `tests/data/quality/best_known.json`) and `dynsoar bench quality` (the production
+//! path measured against it). See docs/quality.md.
+
+use anyhow::{bail, Context};
+use dynsoar::config::{aircraft, companion};
+use dynsoar::mission::adapter::OptimSolver;
+use dynsoar::mission::sweep::{day_sweep, WarmPolicy};
+use dynsoar::mission::{Scenario, SolveSettings};
+use dynsoar::optim::quality::{
+    conditions, neighbours, within_tolerance, BestKnownCase, BestKnownFile, CompanionSettings,
+    Condition, CycleRecord, SettingsKind, BEST_KNOWN_FORMAT, BEST_KNOWN_VERSION,
+};
+use dynsoar::optim::search::{continuation, reintegrate, search_cycle, SearchSettings};
+use dynsoar::optim::{solve_cycle, CycleProblem, CycleSolution, SqpSettings};
+use dynsoar::physics::sun::paper_sun;
+use dynsoar::runtime::companion::planner::{self, PlanRequest};
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+/// Where the committed best-known data lives.
+pub const DEFAULT_DATA: &str = "tests/data/quality/best_known.json";
+
+/// `dynsoar quality ...`.
+#[derive(clap::Subcommand, Debug)]
+pub enum Command {
+    /// The exhaustive best-known search over the condition set (slow: tens of minutes).
+    Search(SearchArgs),
+    /// List the condition set.
+    List,
+}
+
+/// Which cases to take.
+#[derive(clap::Args, Debug, Clone)]
+pub struct Selection {
+    /// Only the cases of this group (day180, paper, companion).
+    #[arg(long)]
+    pub group: Option<String>,
+    /// Only the first N cases (after --group).
+    #[arg(long)]
+    pub limit: Option<usize>,
+    /// Worker threads (cases in parallel).
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
+}
+
+/// Arguments of `dynsoar quality search`.
+#[derive(clap::Args, Debug)]
+pub struct SearchArgs {
+    /// Cases.
+    #[command(flatten)]
+    pub sel: Selection,
+    /// Output file.
+    #[arg(long, default_value = DEFAULT_DATA)]
+    pub out: PathBuf,
+    /// Also start from the cycles of an earlier file (e.g. the committed one) and keep the
+    /// better; cases of that file outside the selection are carried over unchanged.
+    #[arg(long)]
+    pub from: Option<PathBuf>,
+    /// Continuation rounds at most.
+    #[arg(long, default_value_t = 4)]
+    pub rounds: usize,
+    /// Neighbours per case in the continuation.
+    #[arg(long, default_value_t = 4)]
+    pub neighbours: usize,
+}
+
+/// Arguments of `dynsoar bench quality`.
+#[derive(clap::Args, Debug)]
+pub struct BenchArgs {
+    /// Cases.
+    #[command(flatten)]
+    pub sel: Selection,
+    /// Best-known data.
+    #[arg(long, default_value = DEFAULT_DATA)]
+    pub data: PathBuf,
+    /// One JSON object instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Skip the `day` sweep of the day-180 cases.
+    #[arg(long)]
+    pub no_day_sweep: bool,
+}
+
+/// Run `dynsoar quality ...`.
+pub fn run(c: Command) -> anyhow::Result<()> {
+    match c {
+        Command::Search(a) => search(a),
+        Command::List => {
+            for c in conditions() {
+                println!(
+                    "{:<14} {:?} lat {:+5.1} day {:3.0} {:5.2} h V_R {:4.1} p {:.2} H_R {:2.0} from {:5.1}",
+                    c.id,
+                    c.settings,
+                    c.lat_deg,
+                    c.day,
+                    c.solar_time_h,
+                    c.v_ref_mps,
+                    c.exponent,
+                    c.h_ref_m,
+                    c.wind_from_deg
+                );
+            }
+            Ok(())
+        }
+    }
+}
+
+fn selected(sel: &Selection) -> Vec<Condition> {
+    let mut cs: Vec<Condition> = conditions()
+        .into_iter()
+        .filter(|c| sel.group.as_deref().map_or(true, |g| c.group == g))
+        .collect();
+    if let Some(n) = sel.limit {
+        cs.truncate(n);
+    }
+    cs
+}
+
+fn bar(n: u64, what: &str) -> ProgressBar {
+    let pb = ProgressBar::new(n);
+    if let Ok(st) = ProgressStyle::with_template(
+        "{msg} [{elapsed_precise}] {bar:40.cyan/blue} {pos}/{len} (eta {eta})",
+    ) {
+        pb.set_style(st);
+    }
+    pb.set_message(what.to_string());
+    pb
+}
+
+fn pool(threads: usize) -> anyhow::Result<rayon::ThreadPool> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.max(1))
+        .build()
+        .context("thread pool")
+}
+
+fn read_data(p: &Path) -> anyhow::Result<BestKnownFile> {
+    let text =
+        std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?;
+    let f: BestKnownFile = serde_json::from_str(&text)
+        .with_context(|| format!("{} is not a best-known file", p.display()))?;
+    if f.format != BEST_KNOWN_FORMAT || f.version != BEST_KNOWN_VERSION {
+        bail!(
+            "{}: format {} version {} (expected {BEST_KNOWN_FORMAT} {BEST_KNOWN_VERSION})",
+            p.display(),
+            f.format,
+            f.version
+        );
+    }
+    Ok(f)
+}
+
+fn record(p: &CycleProblem, s: &CycleSolution, set: &SearchSettings, by: &str) -> CycleRecord {
+    let chk = reintegrate(p, s, set.check_substeps);
+    CycleRecord::from_solution(s, by, chk.avg_net_power_w, chk.max_defect)
+}
+
+/// One problem's search state: its problem, best cycle and who found it.
+struct Slot {
+    problem: CycleProblem,
+    best: Option<CycleSolution>,
+    by: String,
+}
+
+fn search(a: SearchArgs) -> anyhow::Result<()> {
+    let t0 = Instant::now();
+    let ac = aircraft::load_or_default(None)?;
+    let comp = CompanionSettings::from_file(&companion::load_or_default(None)?);
+    let cases = selected(&a.sel);
+    if cases.is_empty() {
+        bail!("no case selected");
+    }
+    let earlier = match &a.from {
+        Some(p) => Some(read_data(p)?),
+        None => None,
+    };
+    let set = SearchSettings::default();
+    let pool = pool(a.sel.threads)?;
+    // Problems: the DS problem of each case, then each one's no-DS twin.
+    let n = cases.len();
+    let mut slots: Vec<Slot> = Vec::with_capacity(2 * n);
+    for with_wind in [true, false] {
+        for c in &cases {
+            let p = c.problem(&ac, &comp);
+            slots.push(Slot {
+                problem: if with_wind { p } else { p.without_wind() },
+                best: None,
+                by: String::new(),
+            });
+        }
+    }
+    let warm_of = |i: usize| -> Option<CycleSolution> {
+        let f = earlier.as_ref()?;
+        let c = &cases[i % n];
+        let e = f.cases.iter().find(|e| e.condition == *c)?;
+        let r = if i < n {
+            e.ds.as_ref()
+        } else {
+            e.no_ds.as_ref()
+        };
+        r?.to_solution()
+    };
+    eprintln!(
+        "quality search: {n} cases ({} problems), {} threads",
+        slots.len(),
+        a.sel.threads
+    );
+    let pb = bar(slots.len() as u64, "seeds");
+    let found: Vec<(Option<CycleSolution>, String)> = pool.install(|| {
+        slots
+            .par_iter()
+            .enumerate()
+            .map(|(i, s)| {
+                let w = warm_of(i);
+                let warm: Vec<&CycleSolution> = w.iter().collect();
+                let r = match search_cycle(&s.problem, &warm, &set) {
+                    Ok(o) => (o.best, o.best_label),
+                    Err(e) => (None, format!("error: {e}")),
+                };
+                pb.inc(1);
+                r
+            })
+            .collect()
+    });
+    pb.finish_and_clear();
+    for (s, (b, by)) in slots.iter_mut().zip(found) {
+        s.best = b;
+        s.by = by;
+    }
+    eprintln!(
+        "seeds done in {:.0} s; {} of {} problems have a valid cycle",
+        t0.elapsed().as_secs_f64(),
+        slots.iter().filter(|s| s.best.is_some()).count(),
+        slots.len()
+    );
+    write_file(&a, &ac, &comp, &cases, &slots, earlier.as_ref(), &set)?;
+    // Continuation, DS and no-DS problems separately (same neighbour lists).
+    let ds_problems: Vec<CycleProblem> = slots[..n].iter().map(|s| s.problem.clone()).collect();
+    let nb = neighbours(&cases, &ds_problems, a.neighbours);
+    for half in [0usize, 1] {
+        let range = half * n..(half + 1) * n;
+        let problems: Vec<CycleProblem> = slots[range.clone()]
+            .iter()
+            .map(|s| s.problem.clone())
+            .collect();
+        let mut best: Vec<Option<CycleSolution>> = slots[range.clone()]
+            .iter()
+            .map(|s| s.best.clone())
+            .collect();
+        let before: Vec<f64> = best
+            .iter()
+            .map(|b| b.as_ref().map_or(f64::NEG_INFINITY, |s| s.avg_net_power_w))
+            .collect();
+        let what = if half == 0 {
+            "continuation DS"
+        } else {
+            "continuation no-DS"
+        };
+        let pb = bar((n * a.rounds) as u64, what);
+        let improved =
+            pool.install(|| continuation(&problems, &nb, &mut best, &set, a.rounds, &|| pb.inc(1)));
+        pb.finish_and_clear();
+        for (k, b) in best.into_iter().enumerate() {
+            let s = &mut slots[range.start + k];
+            if let Some(b) = b {
+                if b.avg_net_power_w > before[k] {
+                    s.by = format!("continuation ({})", s.by);
+                    s.best = Some(b);
+                }
+            }
+        }
+        eprintln!(
+            "{what}: {improved} improvements, {:.0} s so far",
+            t0.elapsed().as_secs_f64()
+        );
+        write_file(&a, &ac, &comp, &cases, &slots, earlier.as_ref(), &set)?;
+    }
+    eprintln!(
+        "wrote {} ({n} cases) in {:.0} s",
+        a.out.display(),
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+fn write_file(
+    a: &SearchArgs,
+    ac: &aircraft::AircraftFile,
+    comp: &CompanionSettings,
+    cases: &[Condition],
+    slots: &[Slot],
+    earlier: Option<&BestKnownFile>,
+    set: &SearchSettings,
+) -> anyhow::Result<()> {
+    let n = cases.len();
+    let mine: Vec<BestKnownCase> = cases
+        .iter()
+        .enumerate()
+        .map(|(i, c)| {
+            let (d, nd) = (&slots[i], &slots[n + i]);
+            BestKnownCase {
+                condition: c.clone(),
+                nodes: d.problem.ocp.nodes,
+                h_min_m: d.problem.ocp.h_min_m,
+                control_rate_weight_w: d.problem.ocp.control_rate_weight_w,
+                ds: d.best.as_ref().map(|s| record(&d.problem, s, set, &d.by)),
+                no_ds: nd
+                    .best
+                    .as_ref()
+                    .map(|s| record(&nd.problem, s, set, &nd.by)),
+            }
+        })
+        .collect();
+    // All cases in the set's order: this run's, else the earlier file's.
+    let all: Vec<BestKnownCase> = conditions()
+        .into_iter()
+        .filter_map(|c| {
+            mine.iter()
+                .find(|m| m.condition == c)
+                .cloned()
+                .or_else(|| earlier?.cases.iter().find(|e| e.condition == c).cloned())
+        })
+        .collect();
+    let f = BestKnownFile {
+        format: BEST_KNOWN_FORMAT.into(),
+        version: BEST_KNOWN_VERSION,
+        command: "nice -n 10 dynsoar quality search --threads 2 --from tests/data/quality/best_known.json".into(),
+        aircraft: ac.name.clone(),
+        companion: *comp,
+        search: format!(
+            "per problem: t_f seeds {:?} s x both senses x 2 shapes solved at M = {} and the best {} \
+             refined at the case's M, the previous best as a warm start, the default multistart; \
+             then continuation from the {} nearest cases, at most {} rounds; every cycle \
+             re-integrated at {} RK4 steps per interval (average power within max({} %, {} W), \
+             scaled defect <= {})",
+            set.tf_seeds_s,
+            set.coarse_nodes,
+            set.refine,
+            a.neighbours,
+            a.rounds,
+            set.check_substeps,
+            set.check_rel * 100.0,
+            set.check_abs_w,
+            set.check_defect
+        ),
+        cases: all,
+    };
+    if let Some(d) = a.out.parent() {
+        if !d.as_os_str().is_empty() {
+            std::fs::create_dir_all(d)?;
+        }
+    }
+    let tmp = a.out.with_extension("tmp");
+    std::fs::write(&tmp, serde_json::to_string(&f)?)
+        .with_context(|| format!("cannot write {}", tmp.display()))?;
+    std::fs::rename(&tmp, &a.out).with_context(|| format!("cannot write {}", a.out.display()))?;
+    Ok(())
+}
+
+/// What the production path plans for one case.
+#[derive(Debug, Clone, Serialize)]
+pub struct BenchRow {
+    /// Case id.
+    pub id: String,
+    /// Group.
+    pub group: String,
+    /// Best known DS, W.
+    pub best_ds_w: Option<f64>,
+    /// Production DS (None: no converged plan), W.
+    pub ds_w: Option<f64>,
+    /// Best known no-DS, W.
+    pub best_no_ds_w: Option<f64>,
+    /// Production no-DS, W.
+    pub no_ds_w: Option<f64>,
+    /// Production DS within tolerance of the best known.
+    pub ds_ok: bool,
+    /// Production no-DS within tolerance.
+    pub no_ds_ok: bool,
+    /// The production DS plan is below its no-DS plan although the best known DS is above.
+    pub wrong_side: bool,
+    /// Production wall time of the case (DS + no-DS), s.
+    pub wall_s: f64,
+}
+
+/// The production path for a paper-settings problem: what `optimize` runs (the default
+/// multistart of `solve_cycle`). `None` when it does not converge.
+fn production_paper(p: &CycleProblem) -> Option<f64> {
+    let s = solve_cycle(p, &SqpSettings::default(), None).ok()?;
+    s.converged.then_some(s.avg_net_power_w)
+}
+
+/// The production path for a companion-settings case: the planner's first plan (no warm
+/// start) and its no-wind comparison, as the companion requests them.
+fn production_companion(
+    c: &Condition,
+    ac: &aircraft::AircraftFile,
+    comp: &CompanionSettings,
+    file: &companion::CompanionFile,
+) -> (Option<f64>, Option<f64>) {
+    let req = PlanRequest {
+        aircraft: ac.clone(),
+        wind: c.wind(),
+        sun: paper_sun(c.lat_deg, c.day, c.solar_time_h),
+        attenuation: 1.0,
+        h_clearance_m: comp.h_clearance_m,
+        nodes: comp.nodes,
+        control_rate_weight_w: comp.control_rate_weight_w,
+        objective: file.planner.objective,
+        max_iter: file.planner.max_iter,
+        deadline: Instant::now() + Duration::from_secs_f64(file.planner.deadline_s),
+        with_no_wind: true,
+        soc: 1.0,
+        warm: None,
+        warm_no_wind: None,
+    };
+    let out = planner::solve(req);
+    (out.plan.map(|p| p.avg_net_power_w), out.no_wind_power_w)
+}
+
+/// The day-180 cases as `dynsoar day --day 180 --step 1h --h-min 1 --thrust-max-n 30
+/// --v-min 7.7929 --tf-min 4 --tf-max 40` solves them (one sweep, warm from the previous
+/// hour): DS and no-DS average net power per whole hour.
+fn day_sweep_180(ac: &aircraft::AircraftFile) -> anyhow::Result<Vec<(f64, f64, Option<f64>)>> {
+    let mut env = dynsoar::config::environment::load_or_default(None)?;
+    env.site.day = 180.0;
+    let sc = Scenario {
+        aircraft: ac.clone(),
+        env,
+        solve: SolveSettings {
+            h_min_m: Some(1.0),
+            thrust_max_n: Some(30.0),
+            v_min_mps: Some(7.7929),
+            tf_min_s: Some(4.0),
+            tf_max_s: Some(40.0),
+            ..SolveSettings::default()
+        },
+    };
+    let solver = OptimSolver::new(&sc)?;
+    let site = dynsoar::mission::study::site_of(&sc);
+    let times: Vec<f64> = (0..24).map(|h| h as f64).collect();
+    let sw = day_sweep(&solver, &site, &times, true, WarmPolicy::Neighbour, &|| {})?;
+    Ok(sw
+        .points
+        .iter()
+        .map(|p| {
+            (
+                p.solar_time_h,
+                p.ds.p_sp_w(),
+                p.no_ds.as_ref().map(|c| c.p_sp_w()),
+            )
+        })
+        .collect())
+}
+
+struct Figures {
+    n: usize,
+    both: usize,
+    ds: usize,
+    no_ds: usize,
+    wrong: usize,
+    beaten: usize,
+}
+
+fn figures(rows: &[BenchRow]) -> Figures {
+    let beaten = rows
+        .iter()
+        .filter(|r| {
+            let up = |v: Option<f64>, b: Option<f64>| match (v, b) {
+                (Some(v), Some(b)) => v > b + (0.01 * b.abs()).max(0.5),
+                (Some(_), None) => true,
+                _ => false,
+            };
+            up(r.ds_w, r.best_ds_w) || up(r.no_ds_w, r.best_no_ds_w)
+        })
+        .count();
+    Figures {
+        n: rows.len(),
+        both: rows.iter().filter(|r| r.ds_ok && r.no_ds_ok).count(),
+        ds: rows.iter().filter(|r| r.ds_ok).count(),
+        no_ds: rows.iter().filter(|r| r.no_ds_ok).count(),
+        wrong: rows.iter().filter(|r| r.wrong_side).count(),
+        beaten,
+    }
+}
+
+fn row(
+    c: &Condition,
+    e: Option<&BestKnownCase>,
+    ds: Option<f64>,
+    no_ds: Option<f64>,
+    wall_s: f64,
+) -> BenchRow {
+    let best_ds = e.and_then(|e| e.ds.as_ref()).map(|r| r.avg_net_power_w);
+    let best_no = e.and_then(|e| e.no_ds.as_ref()).map(|r| r.avg_net_power_w);
+    let ok = |v: Option<f64>, b: Option<f64>| match (v, b) {
+        (Some(v), Some(b)) => within_tolerance(v, b),
+        (_, None) => true,
+        (None, Some(_)) => false,
+    };
+    let wrong_side = match (best_ds, best_no) {
+        (Some(bd), Some(bn)) if bd > bn => {
+            ds.unwrap_or(f64::NEG_INFINITY) < no_ds.unwrap_or(f64::NEG_INFINITY)
+        }
+        _ => false,
+    };
+    BenchRow {
+        id: c.id.clone(),
+        group: c.group.clone(),
+        best_ds_w: best_ds,
+        ds_w: ds,
+        best_no_ds_w: best_no,
+        no_ds_w: no_ds,
+        ds_ok: ok(ds, best_ds),
+        no_ds_ok: ok(no_ds, best_no),
+        wrong_side,
+        wall_s,
+    }
+}
+
+/// Run `dynsoar bench quality`.
+pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
+    let t0 = Instant::now();
+    let data = read_data(&a.data)?;
+    let ac = aircraft::load_or_default(None)?;
+    let file = companion::load_or_default(None)?;
+    let comp = CompanionSettings::from_file(&file);
+    if comp != data.companion {
+        bail!(
+            "{}: made for companion settings {:?}, the current ones are {:?}; regenerate it",
+            a.data.display(),
+            data.companion,
+            comp
+        );
+    }
+    let cases = selected(&a.sel);
+    let pool = pool(a.sel.threads)?;
+    let pb = bar(cases.len() as u64, "production path");
+    let rows: Vec<BenchRow> = pool.install(|| {
+        cases
+            .par_iter()
+            .map(|c| {
+                let t = Instant::now();
+                let e = data.cases.iter().find(|e| e.condition == *c);
+                let (ds, no_ds) = match c.settings {
+                    SettingsKind::Paper => {
+                        let p = c.problem(&ac, &comp);
+                        (production_paper(&p), production_paper(&p.without_wind()))
+                    }
+                    SettingsKind::Companion => production_companion(c, &ac, &comp, &file),
+                };
+                pb.inc(1);
+                row(c, e, ds, no_ds, t.elapsed().as_secs_f64())
+            })
+            .collect()
+    });
+    pb.finish_and_clear();
+    let day_rows: Vec<BenchRow> = if !a.no_day_sweep && cases.iter().any(|c| c.group == "day180") {
+        let t = Instant::now();
+        let sw = day_sweep_180(&ac)?;
+        let wall = t.elapsed().as_secs_f64();
+        cases
+            .iter()
+            .filter(|c| c.group == "day180")
+            .filter_map(|c| {
+                let (_, d, nd) = sw.iter().find(|x| x.0 == c.solar_time_h)?;
+                let e = data.cases.iter().find(|e| e.condition == *c);
+                Some(row(c, e, Some(*d), *nd, wall / 24.0))
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let f = figures(&rows);
+    let fd = figures(&day_rows);
+    let pct = |k: usize, n: usize| 100.0 * k as f64 / n.max(1) as f64;
+    if a.json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "data": a.data.display().to_string(),
+                "cases": f.n,
+                "within_tolerance_both": f.both, "within_tolerance_ds": f.ds,
+                "within_tolerance_no_ds": f.no_ds,
+                "fraction_within_tolerance": pct(f.both, f.n) / 100.0,
+                "ds_below_no_ds_wrongly": f.wrong,
+                "best_known_beaten": f.beaten,
+                "rows": rows,
+                "day_sweep": {
+                    "cases": fd.n, "within_tolerance_both": fd.both,
+                    "ds_below_no_ds_wrongly": fd.wrong, "rows": day_rows,
+                },
+                "wall_s": t0.elapsed().as_secs_f64(),
+            })
+        );
+        return Ok(());
+    }
+    let w = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:+.2}"));
+    println!(
+        "quality of the production path against {}",
+        a.data.display()
+    );
+    println!("  tolerance: within max(1 %, 0.5 W) of the best known average net power");
+    println!(
+        "  {:<14} {:>9} {:>9} {:>4} {:>9} {:>9} {:>4} {:>5} {:>6}",
+        "case", "best DS", "DS", "ok", "best noDS", "noDS", "ok", "wrong", "s"
+    );
+    let yn = |b: bool| if b { "yes" } else { "NO" };
+    for r in rows.iter().chain(day_rows.iter()) {
+        println!(
+            "  {:<14} {:>9} {:>9} {:>4} {:>9} {:>9} {:>4} {:>5} {:>6.1}",
+            if day_rows.iter().any(|d| std::ptr::eq(d, r)) {
+                format!("{} day", r.id)
+            } else {
+                r.id.clone()
+            },
+            w(r.best_ds_w),
+            w(r.ds_w),
+            yn(r.ds_ok),
+            w(r.best_no_ds_w),
+            w(r.no_ds_w),
+            yn(r.no_ds_ok),
+            if r.wrong_side { "YES" } else { "" },
+            r.wall_s
+        );
+    }
+    for g in ["day180", "paper", "companion"] {
+        let sub: Vec<BenchRow> = rows.iter().filter(|r| r.group == g).cloned().collect();
+        if sub.is_empty() {
+            continue;
+        }
+        let s = figures(&sub);
+        println!(
+            "  {g:<10}: {}/{} within tolerance ({:.1} %; DS {}, no-DS {}), DS below no-DS wrongly: {}",
+            s.both,
+            s.n,
+            pct(s.both, s.n),
+            s.ds,
+            s.no_ds,
+            s.wrong
+        );
+    }
+    println!(
+        "all cases: {}/{} = {:.1} % within tolerance (DS and no-DS; DS alone {:.1} %, no-DS alone {:.1} %); \
+         DS plan below the no-DS plan although the best known DS is above: {}; best known beaten: {}",
+        f.both,
+        f.n,
+        pct(f.both, f.n),
+        pct(f.ds, f.n),
+        pct(f.no_ds, f.n),
+        f.wrong,
+        f.beaten
+    );
+    if fd.n > 0 {
+        println!(
+            "day sweep (dynsoar day --day 180 --step 1h ...): {}/{} hours within tolerance ({:.1} %), DS below no-DS wrongly: {}",
+            fd.both,
+            fd.n,
+            pct(fd.both, fd.n),
+            fd.wrong
+        );
+    }
+    println!("wall {:.0} s", t0.elapsed().as_secs_f64());
+    Ok(())
+}
