@@ -408,6 +408,7 @@ class Peer:
             "tf_s": tf,
             "violation": self.tr.violation(z, c, g),
             "turn": float(psi[-1] - psi[0]),
+            "z": [float(v) for v in z],
         }
 
 
@@ -449,6 +450,41 @@ def print_result(r):
     )
 
 
+WARM_START = {
+    "ipopt.mu_init": 1e-6,
+    "ipopt.bound_push": 1e-9,
+    "ipopt.bound_frac": 1e-9,
+    "ipopt.slack_bound_push": 1e-9,
+    "ipopt.slack_bound_frac": 1e-9,
+}
+
+
+def polish(batch_path, out_path, force):
+    """IPOPT strict from each export's `z_best` (a best-known point), for the quality data."""
+    with open(batch_path) as fh:
+        batch = json.load(fh)
+    out = []
+    for item in batch["problems"]:
+        doc = item["export"]
+        peer = Peer(doc)
+        worst = check_model(peer.tr, peer.evalf, doc, quiet=True)
+        if worst > AGREE_REL and not force:
+            print(f"{item['id']}: model check failed ({worst:.1e}), skipped", flush=True)
+            continue
+        r = peer.solve("strict", extra=WARM_START, z_start=item["z_best"])
+        r["id"] = item["id"]
+        r["start_w"] = item.get("avg_net_power_w")
+        r["setup_s"] = peer.setup_s
+        out.append(r)
+        print(
+            f"{item['id']}: {r['status']}, {r['iterations']} it, {r['avg_net_power_w']:+.4f} W "
+            f"(from {item.get('avg_net_power_w', float('nan')):+.4f} W), violation {r['violation']:.1e}",
+            flush=True,
+        )
+        with open(out_path, "w") as fh:
+            json.dump({"results": out}, fh)
+
+
 def main():
     ap = argparse.ArgumentParser(
         description=__doc__.split("\n\n")[0],
@@ -464,10 +500,21 @@ def main():
     )
     ap.add_argument("--json-out", help="write the results as JSON here")
     ap.add_argument("--force", action="store_true", help="solve even if the model check fails")
+    ap.add_argument(
+        "--polish",
+        nargs=2,
+        metavar=("BATCH", "OUT"),
+        help="polish a batch written by `dynsoar quality ipopt-export`: IPOPT strict started at "
+        "each problem's best known point z_best; results (with z) written to OUT for "
+        "`dynsoar quality ipopt-import`",
+    )
     argv = sys.argv[1:]
     extra_args = argv[argv.index("--") + 1 :] if "--" in argv else []
     a = ap.parse_args(argv[: argv.index("--")] if "--" in argv else argv)
     names = ["strict", "matched"] if a.preset == "both" else [a.preset]
+    if a.polish:
+        polish(a.polish[0], a.polish[1], a.force)
+        return
 
     rust_runs = []
     if a.bench:

@@ -31,6 +31,37 @@ pub enum Command {
     Search(SearchArgs),
     /// List the condition set.
     List,
+    /// Write the best known points of a data file as a batch for the IPOPT peer
+    /// (`tools/ipopt_peer.py --polish BATCH OUT`).
+    IpoptExport(IpoptExportArgs),
+    /// Take the IPOPT peer's polished points back: each is re-solved by the SQP from there,
+    /// re-integrated, and replaces the best known when valid and better.
+    IpoptImport(IpoptImportArgs),
+}
+
+/// Arguments of `dynsoar quality ipopt-export`.
+#[derive(clap::Args, Debug)]
+pub struct IpoptExportArgs {
+    /// Cases.
+    #[command(flatten)]
+    pub sel: Selection,
+    /// Best-known data.
+    #[arg(long, default_value = DEFAULT_DATA)]
+    pub data: PathBuf,
+    /// Batch file to write.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Arguments of `dynsoar quality ipopt-import`.
+#[derive(clap::Args, Debug)]
+pub struct IpoptImportArgs {
+    /// Best-known data (updated in place).
+    #[arg(long, default_value = DEFAULT_DATA)]
+    pub data: PathBuf,
+    /// The peer's results (`OUT` of `--polish`).
+    #[arg(long)]
+    pub results: PathBuf,
 }
 
 /// Which cases to take.
@@ -89,6 +120,8 @@ pub struct BenchArgs {
 pub fn run(c: Command) -> anyhow::Result<()> {
     match c {
         Command::Search(a) => search(a),
+        Command::IpoptExport(a) => ipopt_export(a),
+        Command::IpoptImport(a) => ipopt_import(a),
         Command::List => {
             for c in conditions() {
                 println!(
@@ -664,5 +697,140 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
         );
     }
     println!("wall {:.0} s", t0.elapsed().as_secs_f64());
+    Ok(())
+}
+
+/// The problem of a batch id `<case id>/ds` or `<case id>/no_ds`.
+fn problem_of(
+    id: &str,
+    data: &BestKnownFile,
+    ac: &aircraft::AircraftFile,
+) -> Option<(usize, bool, CycleProblem)> {
+    let (case, which) = id.rsplit_once('/')?;
+    let i = data.cases.iter().position(|e| e.condition.id == case)?;
+    let p = data.cases[i].condition.problem(ac, &data.companion);
+    match which {
+        "ds" => Some((i, true, p)),
+        "no_ds" => Some((i, false, p.without_wind())),
+        _ => None,
+    }
+}
+
+fn ipopt_export(a: IpoptExportArgs) -> anyhow::Result<()> {
+    let data = read_data(&a.data)?;
+    let ac = aircraft::load_or_default(None)?;
+    let mut items = Vec::new();
+    for c in selected(&a.sel) {
+        let Some(e) = data.cases.iter().find(|e| e.condition == c) else {
+            continue;
+        };
+        for (which, r) in [("ds", &e.ds), ("no_ds", &e.no_ds)] {
+            let id = format!("{}/{which}", c.id);
+            let (Some(r), Some((_, _, p))) = (r, problem_of(&id, &data, &ac)) else {
+                continue;
+            };
+            let Some(sol) = r.to_solution() else { continue };
+            let tr = dynsoar::optim::transcription::Transcription::new(&p, sol.turn_sign);
+            let Some(z) = tr.pack(&sol) else { continue };
+            items.push(serde_json::json!({
+                "id": id,
+                "avg_net_power_w": r.avg_net_power_w,
+                "z_best": z,
+                "export": dynsoar::optim::export::export_ocp(&p, sol.turn_sign),
+            }));
+        }
+    }
+    std::fs::write(
+        &a.out,
+        serde_json::to_string(&serde_json::json!({ "problems": items }))?,
+    )
+    .with_context(|| format!("cannot write {}", a.out.display()))?;
+    eprintln!("wrote {} problems to {}", items.len(), a.out.display());
+    Ok(())
+}
+
+fn ipopt_import(a: IpoptImportArgs) -> anyhow::Result<()> {
+    let mut data = read_data(&a.data)?;
+    let ac = aircraft::load_or_default(None)?;
+    let set = SearchSettings::default();
+    let text = std::fs::read_to_string(&a.results)
+        .with_context(|| format!("cannot read {}", a.results.display()))?;
+    let res: serde_json::Value = serde_json::from_str(&text)
+        .with_context(|| format!("{} is not a polish result", a.results.display()))?;
+    let items = res["results"].as_array().cloned().unwrap_or_default();
+    let mut replaced = 0;
+    for r in &items {
+        let id = r["id"].as_str().unwrap_or_default();
+        let Some((i, ds, p)) = problem_of(id, &data, &ac) else {
+            eprintln!("{id}: unknown problem, skipped");
+            continue;
+        };
+        let z: Vec<f64> = r["z"]
+            .as_array()
+            .map(|v| v.iter().filter_map(|x| x.as_f64()).collect())
+            .unwrap_or_default();
+        let old = if ds {
+            data.cases[i].ds.clone()
+        } else {
+            data.cases[i].no_ds.clone()
+        };
+        let Some(old) = old else { continue };
+        let sign = old.turn_sign;
+        let tr = dynsoar::optim::transcription::Transcription::new(&p, sign);
+        if z.len() != tr.n() {
+            eprintln!("{id}: {} values, expected {}", z.len(), tr.n());
+            continue;
+        }
+        let m = tr.m;
+        let rec = CycleRecord {
+            states: (0..=m).map(|k| tr.state(&z, k).to_array()).collect(),
+            controls: (0..m).map(|k| tr.control(&z, k).to_array()).collect(),
+            tf_s: z[tr.itf()],
+            ..old.clone()
+        };
+        let Some(start) = rec.to_solution() else {
+            continue;
+        };
+        let found = dynsoar::optim::search::solve_from(&p, &start, &set)?;
+        let ipopt_w = r["avg_net_power_w"].as_f64().unwrap_or(f64::NAN);
+        match found {
+            Some((sol, chk)) if chk.agrees(&set) => {
+                let better = sol.avg_net_power_w
+                    > old.avg_net_power_w + (1e-4 * old.avg_net_power_w.abs()).max(0.01);
+                eprintln!(
+                    "{id}: best known {:+.3} W, IPOPT {ipopt_w:+.3} W, SQP from there {:+.3} W{}",
+                    old.avg_net_power_w,
+                    sol.avg_net_power_w,
+                    if better { " (replaced)" } else { "" }
+                );
+                if better {
+                    let nr = CycleRecord::from_solution(
+                        &sol,
+                        &format!("IPOPT polish ({})", old.found_by),
+                        chk.avg_net_power_w,
+                        chk.max_defect,
+                    );
+                    if ds {
+                        data.cases[i].ds = Some(nr);
+                    } else {
+                        data.cases[i].no_ds = Some(nr);
+                    }
+                    replaced += 1;
+                }
+            }
+            _ => eprintln!(
+                "{id}: best known {:+.3} W, IPOPT {ipopt_w:+.3} W, not confirmed by the SQP and the re-integration",
+                old.avg_net_power_w
+            ),
+        }
+    }
+    let tmp = a.data.with_extension("tmp");
+    std::fs::write(&tmp, serde_json::to_string(&data)?)?;
+    std::fs::rename(&tmp, &a.data)?;
+    eprintln!(
+        "{replaced} of {} replaced in {}",
+        items.len(),
+        a.data.display()
+    );
     Ok(())
 }

@@ -61,14 +61,14 @@ pub struct SearchSettings {
 }
 
 impl Default for SearchSettings {
-    /// Seeds 5, 8, 13, 21 and 34 s, coarse `M = 40`, 2 refined, the default multistart,
+    /// Seeds 5, 8, 12, 18, 26 and 36 s, coarse `M = 40`, 3 refined, the default multistart,
     /// 400 iterations, violation `<= 1e-5`, re-integration at 24 RK4 steps per interval
     /// within `max(0.5 %, 0.2 W)` and a scaled defect `<= 2e-2`.
     fn default() -> Self {
         SearchSettings {
-            tf_seeds_s: vec![5.0, 8.0, 13.0, 21.0, 34.0],
+            tf_seeds_s: vec![5.0, 8.0, 12.0, 18.0, 26.0, 36.0],
             coarse_nodes: 40,
-            refine: 2,
+            refine: 3,
             default_multistart: true,
             max_iter: 400,
             max_violation: 1e-5,
