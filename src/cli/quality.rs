@@ -97,6 +97,15 @@ pub struct SearchArgs {
     /// Neighbours per case in the continuation.
     #[arg(long, default_value_t = 4)]
     pub neighbours: usize,
+    /// Cycle-time seeds, s (default: the library's ladder 5-36 s).
+    #[arg(long, value_delimiter = ',')]
+    pub tf_seeds: Vec<f64>,
+    /// How many coarse cycles are refined at the case's M (default 3).
+    #[arg(long)]
+    pub refine: Option<usize>,
+    /// Skip the default 4-start multistart.
+    #[arg(long)]
+    pub no_default_multistart: bool,
 }
 
 /// Arguments of `dynsoar bench quality`.
@@ -211,7 +220,14 @@ fn search(a: SearchArgs) -> anyhow::Result<()> {
         Some(p) => Some(read_data(p)?),
         None => None,
     };
-    let set = SearchSettings::default();
+    let mut set = SearchSettings::default();
+    if !a.tf_seeds.is_empty() {
+        set.tf_seeds_s.clone_from(&a.tf_seeds);
+    }
+    if let Some(r) = a.refine {
+        set.refine = r;
+    }
+    set.default_multistart = !a.no_default_multistart;
     let pool = pool(a.sel.threads)?;
     // Problems: the DS problem of each case, then each one's no-DS twin.
     let n = cases.len();
@@ -361,18 +377,26 @@ fn write_file(
     let f = BestKnownFile {
         format: BEST_KNOWN_FORMAT.into(),
         version: BEST_KNOWN_VERSION,
-        command: "nice -n 10 dynsoar quality search --threads 2 --from tests/data/quality/best_known.json".into(),
+        command: std::iter::once("dynsoar".to_string())
+            .chain(std::env::args().skip(1))
+            .collect::<Vec<_>>()
+            .join(" "),
         aircraft: ac.name.clone(),
         companion: *comp,
         search: format!(
             "per problem: t_f seeds {:?} s x both senses x 2 shapes solved at M = {} and the best {} \
-             refined at the case's M, the previous best as a warm start, the default multistart; \
+             refined at the case's M, the previous best as a warm start, {}; \
              then continuation from the {} nearest cases, at most {} rounds; every cycle \
              re-integrated at {} RK4 steps per interval (average power within max({} %, {} W), \
              scaled defect <= {})",
             set.tf_seeds_s,
             set.coarse_nodes,
             set.refine,
+            if set.default_multistart {
+                "the default multistart"
+            } else {
+                "no default multistart"
+            },
             a.neighbours,
             a.rounds,
             set.check_substeps,
