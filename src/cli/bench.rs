@@ -11,6 +11,11 @@ pub enum Command {
     Companion(crate::cli::companion::BenchArgs),
     /// The production path against the best known cycles of the quality set.
     Quality(crate::cli::quality::BenchArgs),
+    /// The companion in closed loop over a clean and a damaged link (loss, duplicates,
+    /// corruption, latency).
+    Link(crate::cli::robustness::LinkArgs),
+    /// A long flight at speed-up: memory, lowest height, tlog rotation.
+    Soak(crate::cli::robustness::SoakArgs),
 }
 
 /// Run.
@@ -20,5 +25,7 @@ pub fn run(c: Command) -> anyhow::Result<()> {
         Command::Mission(a) => crate::cli::study::bench(a),
         Command::Companion(a) => crate::cli::companion::bench(a),
         Command::Quality(a) => crate::cli::quality::bench(a),
+        Command::Link(a) => crate::cli::robustness::bench_link(a),
+        Command::Soak(a) => crate::cli::robustness::bench_soak(a),
     }
 }

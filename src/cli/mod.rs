@@ -9,6 +9,7 @@ pub mod mission;
 pub mod optimize;
 pub mod params;
 pub mod quality;
+pub mod robustness;
 pub mod size;
 pub mod study;
 pub mod sun;
