@@ -30,9 +30,17 @@ pub struct Args {
     /// re-solve for the current conditions.
     #[arg(long)]
     pub plan_cache: Option<PathBuf>,
-    /// Write a tlog of the whole session into this directory.
+    /// Write a tlog of the whole session into this directory (companion-<UTC>-NNNN.tlog).
     #[arg(long)]
     pub tlog: Option<PathBuf>,
+    /// Start a new tlog file once one holds this many MiB (0: no limit; default: the
+    /// settings file's [tlog].max_file_mb, 32).
+    #[arg(long)]
+    pub tlog_max_mb: Option<f64>,
+    /// Keep at most this many tlog files in the directory, deleting the oldest (0: all;
+    /// default: the settings file's [tlog].keep_files, 20).
+    #[arg(long)]
+    pub tlog_keep: Option<u32>,
     /// Engage without waiting for DS_ENABLE (still only in GUIDED and inside the envelope).
     #[arg(long)]
     pub engage: bool,
@@ -83,6 +91,14 @@ pub fn options(args: &Args) -> anyhow::Result<Options> {
     let mut cfg = ccfg::load_or_default(args.config.as_deref())?;
     if let Some(p) = &args.params_file {
         cfg.params.file = Some(p.clone());
+    }
+    if let Some(mb) = args.tlog_max_mb {
+        dynsoar::runtime::tlog::Rotation::from_mb(mb, 0)
+            .map_err(|e| anyhow::anyhow!("--tlog-max-mb: {e}"))?;
+        cfg.tlog.max_file_mb = mb;
+    }
+    if let Some(k) = args.tlog_keep {
+        cfg.tlog.keep_files = k;
     }
     let signing = match &args.signing_key {
         Some(p) => Some((read_key(p)?, args.allow_unsigned)),

@@ -58,7 +58,7 @@ pub struct SoakArgs {
     pub tlog_max_mb: f64,
     /// tlog rotation: files kept.
     #[arg(long, default_value_t = 5)]
-    pub tlog_keep: usize,
+    pub tlog_keep: u32,
     /// Print a progress line (flight hours, RSS, lowest height) every this many wall seconds.
     #[arg(long, default_value_t = 60.0)]
     pub report_every_s: f64,
@@ -118,16 +118,21 @@ fn fly(
     speedup: f64,
     flight_s: f64,
     fault: Option<&str>,
-    tlog_dir: Option<PathBuf>,
+    tlog: Option<(PathBuf, ccfg::TlogFile)>,
     report_every_s: Option<f64>,
 ) -> anyhow::Result<Flight> {
+    let mut config = ccfg::load_or_default(None)?;
+    let tlog_dir = tlog.map(|(dir, rotation)| {
+        config.tlog = rotation;
+        dir
+    });
     let port = free_udp_port()?;
     let _sitl = start_sitl(scenario, speedup, port, fault)?;
     let tap = Tap::start(format!("127.0.0.1:{port}").parse()?)?;
     let opts = Options {
         connect: format!("udpout:127.0.0.1:{}", tap.companion_port()),
         aircraft: aircraft::load_or_default(None)?,
-        config: ccfg::load_or_default(None)?,
+        config,
         tlog_dir,
         engage: true,
         signing: None,
@@ -226,12 +231,13 @@ pub fn bench_link(a: LinkArgs) -> anyhow::Result<()> {
     let clean = fly(&scenario, a.speedup, a.flight_s, None, None, None)?;
     let faulty = fly(&scenario, a.speedup, a.flight_s, Some(&a.fault), None, None)?;
     println!();
-    println!("| link | flight s | engaged s | cycles | energy per cycle, measured / planned | recoveries | values rejected | lowest height in GUIDED |");
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("| link | messages received | flight s | engaged s | cycles | energy per cycle, measured / planned | recoveries | values rejected | lowest height in GUIDED |");
+    println!("|---|---|---|---|---|---|---|---|---|");
     for (name, f) in [("clean", &clean), ("damaged", &faulty)] {
         let s = &f.summary;
         println!(
-            "| {name} | {:.0} | {:.0} | {} | {} | {} | {} | {} |",
+            "| {name} | {} | {:.0} | {:.0} | {} | {} | {} | {} | {} |",
+            s.received,
             s.flight_s,
             s.engaged_s,
             s.cycles,
@@ -280,7 +286,13 @@ pub fn bench_soak(a: SoakArgs) -> anyhow::Result<()> {
         a.speedup,
         a.hours * 3600.0,
         None,
-        Some(dir.clone()),
+        Some((
+            dir.clone(),
+            ccfg::TlogFile {
+                max_file_mb: a.tlog_max_mb,
+                keep_files: a.tlog_keep,
+            },
+        )),
         Some(a.report_every_s),
     )?;
     let s = &f.summary;

@@ -30,6 +30,9 @@ pub struct CompanionFile {
     /// Persistence of the MAVLink parameters.
     #[serde(default)]
     pub params: ParamsFile,
+    /// Rotation of the session tlogs.
+    #[serde(default)]
+    pub tlog: TlogFile,
 }
 
 /// `[link]` table.
@@ -209,6 +212,37 @@ pub struct ParamsFile {
     pub file: Option<PathBuf>,
 }
 
+/// `[tlog]` table: the session tlogs rotate by size and count so an SD card never fills.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TlogFile {
+    /// A new file is started once one holds this many MiB (0: no limit). Range 0-100000.
+    #[serde(default = "TlogFile::default_max_file_mb")]
+    pub max_file_mb: f64,
+    /// At most this many tlog files are kept in the directory, the oldest deleted first
+    /// (0: keep all). Range 0-100000.
+    #[serde(default = "TlogFile::default_keep_files")]
+    pub keep_files: u32,
+}
+
+impl TlogFile {
+    fn default_max_file_mb() -> f64 {
+        32.0
+    }
+    fn default_keep_files() -> u32 {
+        20
+    }
+}
+
+impl Default for TlogFile {
+    fn default() -> Self {
+        TlogFile {
+            max_file_mb: Self::default_max_file_mb(),
+            keep_files: Self::default_keep_files(),
+        }
+    }
+}
+
 impl CompanionFile {
     /// Check every value against its range.
     pub fn validate(&self, path: &Path) -> Result<(), ConfigError> {
@@ -368,6 +402,14 @@ impl CompanionFile {
         c.range("tracker.phase_slew", t.phase_slew, 0.0, 1.0, "")?;
         c.range("tracker.free_roll_cl", t.free_roll_cl, 0.01, 2.0, "")?;
         c.range("tracker.rate_window_s", t.rate_window_s, 0.01, 2.0, " s")?;
+        c.range("tlog.max_file_mb", self.tlog.max_file_mb, 0.0, 1e5, " MiB")?;
+        c.range(
+            "tlog.keep_files",
+            f64::from(self.tlog.keep_files),
+            0.0,
+            1e5,
+            "",
+        )?;
         Ok(())
     }
 }

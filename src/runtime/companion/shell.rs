@@ -29,7 +29,7 @@ fn raw_bytes(raw: &MAVLinkMessageRaw) -> Vec<u8> {
 async fn send_outbox(
     core: &mut Companion,
     conn: &mavlink::AsyncDialectConnection<mavlink::static_dialect::StaticDialect<apm::MavMessage>>,
-    tlog: &mut Option<(crate::runtime::tlog::TlogWriter, PathBuf)>,
+    tlog: &mut Option<(crate::runtime::tlog::RotatingTlog, PathBuf)>,
 ) {
     let header = core.header();
     for msg in core.take_outbox() {
@@ -64,16 +64,14 @@ pub async fn run(
     let conn = Arc::new(conn);
     let mut tlog = match &opts.tlog_dir {
         Some(dir) => {
-            let name = format!(
-                "companion-{}.tlog",
-                chrono::Utc::now().format("%Y%m%dT%H%M%S%.3fZ")
-            );
-            let p = dir.join(name);
-            Some((
-                crate::runtime::tlog::TlogWriter::create(&p)
-                    .with_context(|| format!("cannot create tlog {}", p.display()))?,
-                p,
-            ))
+            let t = &opts.config.tlog;
+            let rotation =
+                crate::runtime::tlog::Rotation::from_mb(t.max_file_mb, t.keep_files as usize)
+                    .map_err(anyhow::Error::msg)?;
+            let w = crate::runtime::tlog::RotatingTlog::create(dir, "companion", rotation)
+                .with_context(|| format!("cannot create a tlog in {}", dir.display()))?;
+            let p = w.path().to_path_buf();
+            Some((w, p))
         }
         None => None,
     };
@@ -200,9 +198,10 @@ pub async fn run(
     }
     reader.abort();
     let mut summary = core.finish(Instant::now());
-    if let Some((mut w, p)) = tlog {
+    if let Some((mut w, _)) = tlog {
         let _ = w.flush();
-        summary.tlog = Some(p);
+        // The file written last (earlier ones of a long session rotated out beside it).
+        summary.tlog = Some(w.path().to_path_buf());
     }
     Ok(summary)
 }
