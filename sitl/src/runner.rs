@@ -30,6 +30,8 @@ use std::time::{Duration, Instant};
 pub const WINDOW_START_S: f64 = 60.0;
 /// `DS_STATE` value of "engaged".
 const DS_ENGAGED: f64 = 5.0;
+/// `DS_STATE` names by value.
+const STATE_NAMES: [&str; 6] = ["no link", "idle", "planning", "no gain", "ready", "engaged"];
 /// Interval of the plant snapshots, simulated s.
 const SNAPSHOT_S: f64 = 0.5;
 
@@ -181,6 +183,11 @@ pub struct ScenarioReport {
     pub planned_gain_w: Option<f64>,
     /// Loiter baseline, with the plant only: min height, m.
     pub loiter_min_h_m: f64,
+    /// The companion's last `DS_STATE` (0 no link, 1 idle, 2 planning, 3 no gain, 4 ready,
+    /// 5 engaged).
+    pub last_state: Option<u8>,
+    /// The companion's last STATUSTEXT.
+    pub last_text: Option<String>,
     /// Wall time of the flight with the companion, s.
     pub wall_s: f64,
 }
@@ -444,6 +451,14 @@ fn report(sc: &ScenarioFile, rec: &Record, base: &Record, wall_s: f64) -> Scenar
         loiter_j_per_min: base.battery_j_per_min(window_start),
         planned_gain_w: last_value(&rec.observed, "DS_GAIN", end),
         loiter_min_h_m: base.min_h_m,
+        last_state: last_value(&rec.observed, "DS_STATE", end)
+            .map(|v| v.round().clamp(0.0, 255.0) as u8),
+        last_text: rec
+            .observed
+            .iter()
+            .rev()
+            .find(|o| o.name == "STATUSTEXT")
+            .map(|o| o.text.clone()),
         wall_s,
     }
 }
@@ -458,8 +473,8 @@ fn opt(v: Option<f64>, digits: usize) -> String {
 /// The markdown table of a set of reports, with the team's targets checked per row.
 pub fn markdown(reports: &[ScenarioReport]) -> String {
     let mut s = String::new();
-    s.push_str("| scenario | conditions | engaged at (s) | engaged after (%) | cycles | E/cycle measured / planned (J) | ratio | min h (m) | battery DS / loiter (J/min) | gain (J/min) | planned gain (W) |\n");
-    s.push_str("|---|---|---|---|---|---|---|---|---|---|---|\n");
+    s.push_str("| scenario | conditions | engaged at (s) | engaged after (%) | cycles | E/cycle measured / planned (J) | ratio | min h (m) | battery DS / loiter (J/min) | gain (J/min) | planned gain (W) | state at end |\n");
+    s.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     for r in reports {
         let ground = if r.ground_contact {
             " GROUND CONTACT"
@@ -467,7 +482,7 @@ pub fn markdown(reports: &[ScenarioReport]) -> String {
             ""
         };
         s.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} / {} | {} | {:.1}{} | {} / {} | {} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} / {} | {} | {:.1}{} | {} / {} | {} | {} | {} |\n",
             r.name,
             r.conditions,
             opt(r.engaged_at_s, 0),
@@ -482,6 +497,9 @@ pub fn markdown(reports: &[ScenarioReport]) -> String {
             opt(r.loiter_j_per_min, 0),
             opt(r.gain_j_per_min(), 0),
             opt(r.planned_gain_w, 1),
+            r.last_state
+                .and_then(|k| STATE_NAMES.get(k as usize))
+                .unwrap_or(&"-"),
         ));
     }
     let n = reports.len();
@@ -532,6 +550,7 @@ mod tests {
             t_s,
             name: name.into(),
             value,
+            text: String::new(),
         }
     }
 

@@ -227,15 +227,18 @@ const PARAMS: [ParamDef; 12] = [
     },
 ];
 
-/// A MAVLink companion's message as the vehicle saw it pass (for the scenario runner).
+/// A MAVLink companion's message as the vehicle saw it pass (for the scenario runner):
+/// a NAMED_VALUE_FLOAT (`name`, `value`) or a STATUSTEXT (`name` = `STATUSTEXT`, `text`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Observed {
     /// Simulated time, s.
     pub t_s: f64,
-    /// NAMED_VALUE_FLOAT name.
+    /// NAMED_VALUE_FLOAT name, or `STATUSTEXT`.
     pub name: String,
-    /// Value.
+    /// Value (NaN for a STATUSTEXT).
     pub value: f64,
+    /// STATUSTEXT text (empty for a value).
+    pub text: String,
 }
 
 /// The whole SITL: plant, autopilot, endpoints, log.
@@ -718,12 +721,20 @@ impl Sitl {
                 }
                 self.endpoints[from].seen.insert((sys, comp));
                 if self.observe {
-                    if let Msg::NAMED_VALUE_FLOAT(n) = msg.as_ref() {
-                        self.observed.push(Observed {
+                    match msg.as_ref() {
+                        Msg::NAMED_VALUE_FLOAT(n) => self.observed.push(Observed {
                             t_s: self.plant.t_s,
                             name: n.name.to_str().unwrap_or("").to_string(),
                             value: f64::from(n.value),
-                        });
+                            text: String::new(),
+                        }),
+                        Msg::STATUSTEXT(st) => self.observed.push(Observed {
+                            t_s: self.plant.t_s,
+                            name: "STATUSTEXT".to_string(),
+                            value: f64::NAN,
+                            text: st.text.to_str().unwrap_or("").to_string(),
+                        }),
+                        _ => {}
                     }
                 }
                 let (local, fwd) = self.route(from, &msg);
