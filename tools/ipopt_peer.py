@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""IPOPT peer of dynsoar's cycle optimiser (issue 3, "Must show": the IPOPT comparison).
+"""IPOPT peer of dynsoar's cycle optimiser: the same problem solved by IPOPT, for comparison.
 
 Rebuilds the *same* direct multiple-shooting transcription that `dynsoar optimize` solves
 (eq. 7 right-hand side with the same wind / aero / solar / energy models, RK4 with the same

@@ -291,7 +291,7 @@ fn the_tracker_flies_twenty_cycles_through_the_attitude_lag_and_gains_energy() {
     assert!(f.e_sp > 0.0, "no energy gained: {}", f.e_sp);
     // The per-cycle mechanical energy is periodic (what the battery records is E_sp).
     assert!(f.d_mech.abs() < 0.05 * f.e_sp.abs(), "{}", f.d_mech);
-    // The smooth plan is flyable: its prediction holds within the 15 %.
+    // The smooth plan is flyable: its prediction holds within 15 %.
     let ratio = f.e_sp / p.energy.sp_j();
     assert!(
         (ratio - 1.0).abs() <= 0.15,
