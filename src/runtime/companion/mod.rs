@@ -28,17 +28,23 @@
 pub mod core;
 pub mod engagement;
 pub mod estimator;
+pub mod height;
 pub mod output;
 pub mod params;
 pub mod plan;
 pub mod planner;
 pub mod policy;
+pub mod profile_fit;
+pub mod response;
 #[cfg(test)]
 mod scripted;
+pub mod sensing;
 mod shell;
+pub mod survey;
 pub mod tap;
 pub mod tracker;
 pub mod vehicle;
+pub mod wind_estimate;
 
 pub use self::core::Companion;
 pub use engagement::{DsState, Engagement, Wait};
