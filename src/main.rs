@@ -21,6 +21,9 @@ enum Command {
     /// Parameter files: validate them.
     #[command(subcommand)]
     Params(cli::params::Command),
+    /// Aircraft files: identify one from a flight log.
+    #[command(subcommand)]
+    Aircraft(cli::aircraft::Command),
     /// Optimise one periodic dynamic-soaring loiter cycle (paper section 4.1).
     Optimize(cli::optimize::Args),
     /// Attitude maps of eq. 28: wind, solar and total power over heading and flight-path angle.
@@ -77,6 +80,7 @@ fn main() -> std::process::ExitCode {
     let result = match cli.command {
         Command::Sun(a) => cli::sun::run(a),
         Command::Params(c) => cli::params::run(c),
+        Command::Aircraft(c) => cli::aircraft::run(c),
         Command::Optimize(a) => cli::optimize::run(a),
         Command::AttitudeMap(a) => cli::attitude_map::run(a),
         Command::Day(a) => cli::day::run(a),

@@ -1,4 +1,5 @@
 //! One file per subcommand; each owns its `Args` and `run`.
+pub mod aircraft;
 pub mod attitude_map;
 pub mod bench;
 pub mod companion;

@@ -11,6 +11,7 @@
 //! | [`sweep`] | the day sweep, warm-started from the neighbouring time |
 //! | [`study`] | Tables 3-6: the cases, the paper's numbers, the parallel run |
 //! | [`flags`] | the optimiser flags every mission command takes |
+//! | [`ident`] | aircraft identification from a flight log (drag polar, lift curve, thrust) |
 //! | [`plot`] | PNG figures (plotters) |
 
 pub mod adapter;
@@ -18,6 +19,7 @@ pub mod attitude;
 pub mod budget;
 pub mod cycle;
 pub mod flags;
+pub mod ident;
 pub mod plot;
 pub mod study;
 pub mod sweep;

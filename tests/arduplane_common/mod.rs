@@ -230,6 +230,25 @@ impl Gcs {
         }));
     }
 
+    /// One SET_ATTITUDE_TARGET (roll, pitch, zero yaw, throttle 0..1; type mask 0x07: body
+    /// rates ignored), as a companion sends it.
+    pub fn attitude_target(&self, roll_rad: f32, pitch_rad: f32, throttle: f32) {
+        let (sr, cr) = (0.5 * roll_rad).sin_cos();
+        let (sp, cp) = (0.5 * pitch_rad).sin_cos();
+        let q = [cr * cp, sr * cp, cr * sp, -sr * sp];
+        self.send(&M::SET_ATTITUDE_TARGET(apm::SET_ATTITUDE_TARGET_DATA {
+            time_boot_ms: 0,
+            q,
+            body_roll_rate: 0.0,
+            body_pitch_rate: 0.0,
+            body_yaw_rate: 0.0,
+            thrust: throttle,
+            target_system: 1,
+            target_component: 1,
+            type_mask: apm::AttitudeTargetTypemask::from_bits_truncate(0x07),
+        }));
+    }
+
     /// Wait (polling every 20 ms, up to `secs` of wall time) until `f` holds.
     pub fn wait(&self, secs: f64, mut f: impl FnMut(&Seen) -> bool) -> bool {
         let t0 = Instant::now();
