@@ -43,6 +43,9 @@ enum Command {
     Log(cli::log::Command),
     /// A whole simulated flight: SITL plant + companion on loopback UDP, with summary and plot.
     Demo(cli::demo::Args),
+    /// The cycle atlas under params/atlas/: build it (slow search), check a file.
+    #[command(subcommand)]
+    Atlas(cli::atlas::Command),
     /// Benchmarks that print figures (solver, mission sweeps, companion, quality).
     #[command(subcommand)]
     Bench(cli::bench::Command),
@@ -90,6 +93,7 @@ fn main() -> std::process::ExitCode {
         Command::Companion(a) => cli::companion::run(a),
         Command::Log(c) => cli::log::run(c),
         Command::Demo(a) => cli::demo::run(a),
+        Command::Atlas(c) => cli::atlas::run(c),
         Command::Bench(c) => cli::bench::run(c),
         Command::Quality(c) => cli::quality::run(c),
     };

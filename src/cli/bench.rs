@@ -5,6 +5,9 @@
 pub enum Command {
     /// The cycle optimiser: cold and warm solve times for several node counts.
     Optimizer(crate::cli::optimize::BenchArgs),
+    /// Latency of the production paths: companion first plan and re-plans, `optimize`, the
+    /// 24-h `day` sweep.
+    Latency(crate::cli::optimize::LatencyArgs),
     /// The mission analysis: the 24-h sweep and the study.
     Mission(crate::cli::study::BenchArgs),
     /// The companion in the loop with the SITL plant: CPU, memory, latency.
@@ -22,6 +25,7 @@ pub enum Command {
 pub fn run(c: Command) -> anyhow::Result<()> {
     match c {
         Command::Optimizer(a) => crate::cli::optimize::bench(a),
+        Command::Latency(a) => crate::cli::optimize::bench_latency(a),
         Command::Mission(a) => crate::cli::study::bench(a),
         Command::Companion(a) => crate::cli::companion::bench(a),
         Command::Quality(a) => crate::cli::quality::bench(a),

@@ -7,7 +7,7 @@ use dynsoar::mission::adapter::OptimSolver;
 use dynsoar::mission::flags::OptimFlags;
 use dynsoar::mission::plot::{self, Series};
 use dynsoar::mission::study::site_of;
-use dynsoar::mission::sweep::{day_sweep, times_of_day, DaySweep, WarmPolicy};
+use dynsoar::mission::sweep::{day_sweep, solves_per_chain, times_of_day, DaySweep, WarmPolicy};
 use dynsoar::mission::{Scenario, SolveSettings};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
@@ -49,7 +49,8 @@ pub struct SweepArgs {
     /// Explicit solar hours to optimise instead of the regular step (comma-separated).
     #[arg(long, value_delimiter = ',', conflicts_with = "step")]
     pub times: Vec<f64>,
-    /// Multistart at every time instead of warm-starting from the neighbouring time.
+    /// Multistart at every time instead of warm-starting from the neighbouring times
+    /// (forward and backward through the day, the better cycle kept).
     #[arg(long)]
     pub cold: bool,
     /// Repeat a warm solve that does not converge with the multistart, keep the better.
@@ -146,7 +147,7 @@ pub fn obtain_sweep(
         WarmPolicy::Neighbour
     };
     let solver = OptimSolver::new(sc)?;
-    let n = times.len() as u64 * if with_no_ds { 2 } else { 1 };
+    let n = (solves_per_chain(times.len(), policy) * if with_no_ds { 2 } else { 1 }) as u64;
     let pb = progress(n, &format!("day {} sweep", sc.env.site.day));
     let t0 = std::time::Instant::now();
     let sweep = day_sweep(&solver, &site_of(sc), &times, with_no_ds, policy, &|| {

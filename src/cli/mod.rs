@@ -1,5 +1,6 @@
 //! One file per subcommand; each owns its `Args` and `run`.
 pub mod aircraft;
+pub mod atlas;
 pub mod attitude_map;
 pub mod bench;
 pub mod companion;

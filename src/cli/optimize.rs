@@ -3,6 +3,7 @@
 
 use anyhow::{bail, Context};
 use dynsoar::config::{aircraft, environment, solver};
+use dynsoar::optim::atlas::Atlas;
 use dynsoar::optim::{
     problem_from_files, problem_with_sun, solve_cycle, CycleProblem, CycleSolution, Objective,
     SqpSettings,
@@ -90,6 +91,14 @@ pub struct Args {
     /// Wall-clock limit, s.
     #[arg(long)]
     pub time_limit: Option<f64>,
+    /// Start also from this atlas file's nearest cycles instead of the shipped atlas
+    /// (`dynsoar atlas build`); a file that is corrupt or built for another aircraft or M is
+    /// refused with a warning and the solve runs without it.
+    #[arg(long, value_name = "FILE", conflicts_with = "no_atlas")]
+    pub atlas: Option<PathBuf>,
+    /// No atlas starts: the circles of the cold multistart only.
+    #[arg(long)]
+    pub no_atlas: bool,
     /// Print one JSON object instead of the summary.
     #[arg(long)]
     pub json: bool,
@@ -242,7 +251,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         s.enable_steady_tick(std::time::Duration::from_millis(120));
         Some(s)
     };
-    let sol = solve_cycle(&problem, &sqp, None)?;
+    let sol = solve_cold(&problem, &sqp, a.atlas.as_deref(), a.no_atlas)?;
     if let Some(s) = spinner {
         s.finish_and_clear();
     }
@@ -261,6 +270,31 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         print_summary(&problem, &sol, &prov, a.no_ds);
     }
     Ok(())
+}
+
+/// The cold solve of `optimize`: the shipped atlas (or `atlas`, or none) and the multistart.
+fn solve_cold(
+    problem: &CycleProblem,
+    sqp: &SqpSettings,
+    atlas: Option<&std::path::Path>,
+    no_atlas: bool,
+) -> anyhow::Result<CycleSolution> {
+    use dynsoar::optim::starts::{solve_with_starts, StartStrategy};
+    if atlas.is_none() && !no_atlas {
+        return Ok(solve_cycle(problem, sqp, None)?);
+    }
+    let seeds = match atlas {
+        Some(path) => match Atlas::load(path, &problem.model.aircraft, problem.ocp.nodes) {
+            Ok(at) => at.nearest(problem, dynsoar::optim::ATLAS_SEEDS),
+            Err(e) => {
+                eprintln!("warning: {e}; solving without it");
+                Vec::new()
+            }
+        },
+        None => Vec::new(),
+    };
+    let strategy = StartStrategy::cold(problem.ocp.nodes);
+    Ok(solve_with_starts(problem, sqp, &strategy, &seeds)?)
 }
 
 /// `--export-ocp`: the transcription with the single default start's turn sign, plus the
@@ -831,4 +865,157 @@ pub fn floor_warning(p: &CycleProblem) -> Option<String> {
              set wind.h_floor_m below h_min"
         )
     })
+}
+
+/// Arguments of `dynsoar bench latency`.
+#[derive(clap::Args, Debug)]
+#[command(
+    after_help = "Prints the wall time of the production paths on this machine:\n- the companion's planner (M = 40, clearance 2.5 m, smoothing 10 W, the shipped atlas):\n  first plan and re-plans after a change of V_R by 0.4 m/s, at several solar hours;\n- `optimize` with its defaults (M = 100, multistart, shipped atlas) at several solar hours;\n- with --day: the 24-h `day` sweep at 1 h steps (DS and no DS, forward and backward)."
+)]
+pub struct LatencyArgs {
+    /// Solar hours of day 180 at 45 deg N.
+    #[arg(long, value_delimiter = ',', default_value = "6,9,12,15,18,22")]
+    pub hours: Vec<f64>,
+    /// Also time the 24-h day sweep at 1 h steps (about two minutes).
+    #[arg(long)]
+    pub day: bool,
+}
+
+/// Run `dynsoar bench latency`.
+pub fn bench_latency(a: LatencyArgs) -> anyhow::Result<()> {
+    use dynsoar::physics::wind::{WindField, WindProfile};
+    use dynsoar::runtime::companion::planner::{self, PlanRequest};
+    let ac = aircraft::load_or_default(None)?;
+    let env = environment::load_or_default(None)?;
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+    };
+    println!("dynsoar bench latency: paper glider, day 180, 45 deg N, paper wind (V_R 8 m/s, p 0.25, H_R 20 m)");
+    println!("companion planner (M = 40, clearance 2.5 m, smoothing 10 W):");
+    println!(
+        "{:>6} {:>12} {:>9} {:>14} {:>9}",
+        "hour", "first ms", "P W", "re-plan ms", "P W"
+    );
+    let mut firsts = Vec::new();
+    let mut replans = Vec::new();
+    for &h in &a.hours {
+        let req = |v_ref: f64, warm| PlanRequest {
+            aircraft: ac.clone(),
+            wind: WindField::new(WindProfile::PowerLaw {
+                v_ref_mps: v_ref,
+                h_ref_m: 20.0,
+                exponent: 0.25,
+            }),
+            sun: paper_sun(45.0, 180.0, h),
+            attenuation: 1.0,
+            h_clearance_m: 2.5,
+            nodes: 40,
+            control_rate_weight_w: 10.0,
+            objective: 0,
+            max_iter: 2000,
+            deadline: Instant::now() + std::time::Duration::from_secs(240),
+            with_no_wind: false,
+            soc: 0.8,
+            warm,
+            warm_no_wind: None,
+        };
+        let first = planner::solve(req(8.0, None));
+        firsts.push(first.solve_ms);
+        let p_first = first.plan.as_ref().map_or(f64::NAN, |p| p.avg_net_power_w);
+        let mut line_replans = Vec::new();
+        let mut p_re = f64::NAN;
+        let mut warm = first.warm.clone();
+        for dv in [0.4, -0.4, 0.4] {
+            let v = 8.0 + dv;
+            let out = planner::solve(req(v, warm.clone()));
+            line_replans.push(out.solve_ms);
+            replans.push(out.solve_ms);
+            p_re = out.plan.as_ref().map_or(f64::NAN, |p| p.avg_net_power_w);
+            if out.warm.is_some() {
+                warm = out.warm;
+            }
+        }
+        println!(
+            "{:>6.1} {:>12.0} {:>+9.2} {:>14} {:>+9.2}",
+            h,
+            first.solve_ms,
+            p_first,
+            line_replans
+                .iter()
+                .map(|t| format!("{t:.0}"))
+                .collect::<Vec<_>>()
+                .join("/"),
+            p_re
+        );
+    }
+    println!(
+        "companion: first plan max {:.0} ms, median {:.0} ms; re-plan median {:.0} ms, max {:.0} ms",
+        firsts.iter().copied().fold(0.0, f64::max),
+        median(&mut firsts.clone()),
+        median(&mut replans.clone()),
+        replans.iter().copied().fold(0.0, f64::max)
+    );
+    println!("optimize defaults (M = 100, multistart, shipped atlas):");
+    let sf = solver::load_or_default(None)?;
+    let mut opt = Vec::new();
+    for &h in &a.hours {
+        let ocp = sf.ocp_settings(&ac.aircraft());
+        let mut p = problem_with_sun(&ac, env.wind_field(), &paper_sun(45.0, 180.0, h), 1.0, ocp);
+        p.model.rho_kg_m3 = env.air.rho_kg_m3;
+        p.model.g_mps2 = env.air.g_mps2;
+        let s = solve_cycle(&p, &sf.sqp_settings(), None)?;
+        println!(
+            "{:>6.1} {:>10.0} ms {:>+9.2} W  t_f {:5.1} s  {}",
+            h,
+            s.solve_ms,
+            s.avg_net_power_w,
+            s.tf_s,
+            s.status.as_str()
+        );
+        opt.push(s.solve_ms);
+    }
+    println!(
+        "optimize: max {:.0} ms, median {:.0} ms",
+        opt.iter().copied().fold(0.0, f64::max),
+        median(&mut opt.clone())
+    );
+    if a.day {
+        use dynsoar::mission::adapter::OptimSolver;
+        use dynsoar::mission::sweep::{day_sweep, times_of_day, DaySite, WarmPolicy};
+        let sc = dynsoar::mission::Scenario {
+            aircraft: ac.clone(),
+            env: env.clone(),
+            solve: dynsoar::mission::SolveSettings {
+                h_min_m: Some(1.0),
+                thrust_max_n: Some(30.0),
+                v_min_mps: Some(7.7929),
+                tf_min_s: Some(4.0),
+                tf_max_s: Some(40.0),
+                ..Default::default()
+            },
+        };
+        let solver = OptimSolver::new(&sc)?;
+        let site = DaySite {
+            lat_deg: 45.0,
+            day: 180.0,
+            attenuation: env.site.attenuation,
+            wind_from_rad: env.wind_field().from_rad,
+        };
+        let t0 = Instant::now();
+        let sw = day_sweep(
+            &solver,
+            &site,
+            &times_of_day(1.0)?,
+            true,
+            WarmPolicy::Neighbour,
+            &|| {},
+        )?;
+        println!(
+            "day sweep 24 h at 1 h (DS + no DS, both passes): {:.1} s, {} unconverged",
+            t0.elapsed().as_secs_f64(),
+            sw.unconverged()
+        );
+    }
+    Ok(())
 }

@@ -8,7 +8,7 @@ use dynsoar::mission::budget::{integrate_mission, MissionSettings, Sizing};
 use dynsoar::mission::flags::OptimFlags;
 use dynsoar::mission::plot::{self, Series};
 use dynsoar::mission::study::{run_study, site_of, CaseResult, PaperRow, CASES};
-use dynsoar::mission::sweep::{day_sweep, times_of_day, WarmPolicy};
+use dynsoar::mission::sweep::{day_sweep, solves_per_chain, times_of_day, WarmPolicy};
 use dynsoar::mission::Scenario;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -50,7 +50,10 @@ pub fn compute(sc: &Scenario, step_h: f64, cold: bool) -> anyhow::Result<Vec<Cas
     let times = times_of_day(step_h)?;
     let n: usize = CASES
         .iter()
-        .map(|c| times.len() * if c.paper_no_ds.is_some() { 2 } else { 1 })
+        .map(|c| {
+            solves_per_chain(times.len(), policy(cold))
+                * if c.paper_no_ds.is_some() { 2 } else { 1 }
+        })
         .sum();
     let pb = progress(n as u64, "study");
     let r = run_study(sc, &CASES, &times, policy(cold), OptimSolver::new, &|| {
@@ -272,7 +275,10 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
     let step = parse_step_h(&a.sweep_step)?;
     let times = times_of_day(step)?;
     let solver = OptimSolver::new(&sc)?;
-    let pb = progress(2 * times.len() as u64, "24-h sweep");
+    let pb = progress(
+        2 * solves_per_chain(times.len(), WarmPolicy::Neighbour) as u64,
+        "24-h sweep",
+    );
     let t0 = std::time::Instant::now();
     let sw = day_sweep(
         &solver,

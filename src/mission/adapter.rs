@@ -136,4 +136,16 @@ impl CycleSolver for OptimSolver {
             .map_err(|e| MissionError::Optimiser(e.to_string()))?;
         Ok((summarise(&sol), sol))
     }
+
+    /// Converged first, then the objective the solver maximises (`E_sp` for eq. 32).
+    fn better(&self, a: &CycleSummary, b: &CycleSummary) -> bool {
+        match (a.converged, b.converged) {
+            (true, false) => true,
+            (false, true) => false,
+            _ => match self.ocp.objective {
+                Objective::CycleEnergy => a.energy.sp_j() > b.energy.sp_j(),
+                Objective::AvgPower => a.p_sp_w() > b.p_sp_w(),
+            },
+        }
+    }
 }

@@ -189,4 +189,14 @@ pub trait CycleSolver: Sync {
         when: &CycleConditions,
         warm: Option<&Self::Warm>,
     ) -> Result<(CycleSummary, Self::Warm), MissionError>;
+
+    /// Whether cycle `a` is better than `b` for the same conditions: converged before not
+    /// converged, then the larger net power `E_sp / t_f`.
+    fn better(&self, a: &CycleSummary, b: &CycleSummary) -> bool {
+        match (a.converged, b.converged) {
+            (true, false) => true,
+            (false, true) => false,
+            _ => a.p_sp_w() > b.p_sp_w(),
+        }
+    }
 }

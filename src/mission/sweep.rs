@@ -1,5 +1,6 @@
 //! The day sweep (section 4.3.1, Figs. 17-18): optimal cycles at a set of solar times of one
-//! day, with and without dynamic soaring, each warm-started from its neighbour.
+//! day, with and without dynamic soaring, each warm-started from its neighbour in both
+//! directions through the day, the better cycle kept at each time.
 
 use crate::mission::budget::{size_from_table, PowerTable, Sizing};
 use crate::mission::cycle::{CycleConditions, CycleSolver, CycleSummary, MissionError};
@@ -123,6 +124,19 @@ pub fn times_of_day(step_h: f64) -> Result<Vec<f64>, MissionError> {
     Ok((0..n).map(|k| k as f64 * step_h).collect())
 }
 
+fn conditions(site: &DaySite, t: f64, with_wind: bool) -> CycleConditions {
+    CycleConditions {
+        solar_time_h: t,
+        sun: site.sun(t),
+        with_wind,
+    }
+}
+
+/// One chain of solves through `times`: forward, each time from its neighbour (the first
+/// from the multistart), then, unless `Cold`, backward from the last time to the first, each
+/// from the better cycle of the next time (the last from the first time's, the day being
+/// periodic), keeping at each time the better of the two. `tick` is called once per time
+/// of each pass.
 fn chain<S: CycleSolver>(
     solver: &S,
     site: &DaySite,
@@ -131,35 +145,51 @@ fn chain<S: CycleSolver>(
     policy: WarmPolicy,
     tick: &(dyn Fn() + Sync),
 ) -> Result<Vec<CycleSummary>, MissionError> {
-    let mut out = Vec::with_capacity(times.len());
-    let mut warm: Option<S::Warm> = None;
+    let mut best: Vec<(CycleSummary, S::Warm)> = Vec::with_capacity(times.len());
     for &t in times {
-        let when = CycleConditions {
-            solar_time_h: t,
-            sun: site.sun(t),
-            with_wind,
-        };
+        let when = conditions(site, t, with_wind);
         let w = match policy {
-            WarmPolicy::Neighbour | WarmPolicy::NeighbourFallback => warm.as_ref(),
+            WarmPolicy::Neighbour | WarmPolicy::NeighbourFallback => best.last().map(|b| &b.1),
             WarmPolicy::Cold => None,
         };
         let (mut sum, mut next) = solver.solve(&when, w)?;
         if policy == WarmPolicy::NeighbourFallback && w.is_some() && !sum.converged {
             let (cold_sum, cold_next) = solver.solve(&when, None)?;
-            if cold_sum.converged || cold_sum.p_sp_w() > sum.p_sp_w() {
+            if solver.better(&cold_sum, &sum) {
                 (sum, next) = (cold_sum, cold_next);
             }
         }
-        warm = Some(next);
-        out.push(sum);
+        best.push((sum, next));
         tick();
     }
-    Ok(out)
+    if policy != WarmPolicy::Cold && times.len() > 1 {
+        let n = times.len();
+        for i in (0..n).rev() {
+            let when = conditions(site, times[i], with_wind);
+            let from = best[(i + 1) % n].1.clone();
+            let (sum, next) = solver.solve(&when, Some(&from))?;
+            if solver.better(&sum, &best[i].0) {
+                best[i] = (sum, next);
+            }
+            tick();
+        }
+    }
+    Ok(best.into_iter().map(|b| b.0).collect())
+}
+
+/// Solves a sweep of `times` runs per chain (both passes unless `Cold`), for progress bars.
+pub fn solves_per_chain(times: usize, policy: WarmPolicy) -> usize {
+    if policy == WarmPolicy::Cold || times < 2 {
+        times
+    } else {
+        2 * times
+    }
 }
 
 /// Optimise the cycle at each of `times` (solar hours, increasing), with dynamic soaring and,
-/// when `with_no_ds`, without wind. The DS and no-DS chains run in parallel (rayon); `tick`
-/// is called once per solved cycle.
+/// when `with_no_ds`, without wind, forward and backward through the times (see [`chain`]).
+/// The DS and no-DS chains run in parallel (rayon); `tick` is called once per solve
+/// ([`solves_per_chain`] per chain).
 pub fn day_sweep<S: CycleSolver>(
     solver: &S,
     site: &DaySite,

@@ -26,18 +26,21 @@
 //! made positive semidefinite by eigenvalue clipping, a filter line search with an adaptive
 //! proximal term, KKT termination in scaled variables (tolerances in [`SqpSettings`]).
 //!
-//! The problem is multimodal; [`solve_cycle`] without a warm start runs several starts (both
-//! turn senses, flat and tilted circles sized from the aircraft and the wind) in parallel and
-//! returns the best, with the spread in [`CycleSolution::starts`]. When no start converges it
-//! tries a continuation from half the wind speed, then resumes the best point found. No claim
-//! of a global optimum is made.
+//! The problem is multimodal; [`solve_cycle`] and [`starts::solve_with_starts`] run the
+//! start strategy of [`starts`]: the caller's cycles (a flown plan, a neighbouring time,
+//! atlas entries from [`atlas`]) and banked circles with `t_f` from short to long in both
+//! senses, screened on a coarse grid, the best refined, ranked in one place, with
+//! continuation (half wind, raised floor) when nothing converges. The spread is in
+//! [`CycleSolution::starts`]. No claim of a global optimum is made.
 
+pub mod atlas;
 pub mod export;
 pub mod guess;
 pub mod quality;
 pub mod robust;
 pub mod search;
 pub mod sqp;
+pub mod starts;
 pub mod transcription;
 
 use crate::config::aircraft::AircraftFile;
@@ -155,7 +158,7 @@ impl CycleProblem {
         p
     }
 
-    fn validate(&self) -> Result<(), OptimError> {
+    pub(crate) fn validate(&self) -> Result<(), OptimError> {
         let o = &self.ocp;
         let a = &self.model.aircraft;
         let finite = [
@@ -517,150 +520,55 @@ pub enum OptimError {
     Backend(String),
 }
 
+/// Atlas entries a cold multistart starts from (the nearest ones).
+pub const ATLAS_SEEDS: usize = 2;
+
 /// Solve one periodic cycle. `warm`: a previous solution (possibly for slightly different
 /// conditions, possibly another node count) to start from; with `warm` it does a single
-/// start from it (fast re-plan), without it the multistart (or, with
-/// `sqp.multistart == false`, the single default start).
+/// start from it (fast re-plan), without it the nearest entries of the shipped atlas
+/// ([`atlas::builtin_for`]) and the cold multistart of
+/// [`starts::StartStrategy::cold`] (or, with `sqp.multistart == false`, the default starts
+/// one at a time). Other start lists (a flown plan and atlas entries together, say) go
+/// through [`starts::solve_with_starts`].
 pub fn solve_cycle(
     problem: &CycleProblem,
     sqp: &SqpSettings,
     warm: Option<&CycleSolution>,
 ) -> Result<CycleSolution, OptimError> {
-    problem.validate()?;
-    sqp.validate()?;
-    let t0 = Instant::now();
-    if let Some(w) = warm {
-        if w.states.len() != w.controls.len() + 1 || w.controls.is_empty() {
-            return Err(OptimError::Dimension(
-                "warm start needs M controls and M + 1 states".into(),
-            ));
-        }
-        let s = if w.turn_sign < 0.0 { -1.0 } else { 1.0 };
-        let tr = transcription::Transcription::new(problem, s);
-        let z0 = guess::resample(&tr, w)?;
-        let mult = if w.controls.len() == problem.ocp.nodes && w.turn_sign == s {
-            Some(&w.multipliers)
-        } else {
-            None
-        };
-        let r = sqp::solve(&tr, z0, mult, sqp)?;
-        let mut sol = finish(&tr, &r, "warm start");
-        sol.solve_ms = t0.elapsed().as_secs_f64() * 1e3;
-        return Ok(sol);
-    }
-    let starts = guess::default_starts(problem, sqp.multistart);
-    let run = |g: &guess::Start| -> Result<CycleSolution, OptimError> {
-        let ts = Instant::now();
-        let tr = transcription::Transcription::new(problem, g.turn_sign);
-        let z0 = guess::circle(&tr, g);
-        let r = sqp::solve(&tr, z0, None, sqp)?;
-        let mut sol = finish(&tr, &r, &g.label);
-        sol.solve_ms = ts.elapsed().as_secs_f64() * 1e3;
-        Ok(sol)
-    };
-    let results: Vec<Result<CycleSolution, OptimError>> = if starts.len() > 1 {
-        use rayon::prelude::*;
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(sqp.threads)
-            .build()
-            .map_err(|e| OptimError::BadSettings(format!("thread pool: {e}")))?;
-        pool.install(|| starts.par_iter().map(run).collect())
-    } else {
-        starts.iter().map(run).collect()
-    };
-    let mut sols = Vec::new();
-    for r in results {
-        sols.push(r?);
-    }
-    // Fallbacks when no start converged (no hand-tuning), each only while nothing has: the
-    // multistart's other starts one by one (a single-start solve tried only the first), then
-    // continuation from half the wind (a weaker gradient is easier), then continuation from a
-    // raised clearance (3 max(h_min, 0.5 m): the near-ground shear is the hardest part), then
-    // the remaining iterations from the best point.
-    if !sqp.multistart {
-        for g in guess::default_starts(problem, true).iter().skip(1) {
-            if sols.iter().any(|s| s.converged) || past(sqp.deadline) {
-                break;
-            }
-            sols.push(run(g)?);
+    match warm {
+        Some(w) => starts::solve_with_starts(
+            problem,
+            sqp,
+            &starts::StartStrategy::seeds_only(),
+            &[starts::Seed {
+                label: "warm start".into(),
+                cycle: w.clone(),
+            }],
+        ),
+        None => {
+            let seeds = if sqp.multistart {
+                atlas::builtin_for(problem)
+                    .map(|a| a.nearest(problem, ATLAS_SEEDS))
+                    .unwrap_or_default()
+            } else {
+                Vec::new()
+            };
+            starts::solve_with_starts(
+                problem,
+                sqp,
+                &starts::StartStrategy::cold(problem.ocp.nodes),
+                &seeds,
+            )
         }
     }
-    // Continuation: solve an easier variant from the first start, then the problem itself
-    // from that cycle (resampled), when the variant's point is close enough to feasible.
-    let continued = |easier: &CycleProblem, label: &str, max_feas: f64| {
-        let g = &starts[0];
-        let tr = transcription::Transcription::new(easier, g.turn_sign);
-        let r = sqp::solve(&tr, guess::circle(&tr, g), None, sqp)?;
-        let es = finish(&tr, &r, label);
-        if past(sqp.deadline) || es.feas_residual >= max_feas {
-            return Ok(None);
-        }
-        let tr = transcription::Transcription::new(problem, g.turn_sign);
-        let z0 = guess::resample(&tr, &es)?;
-        let r = sqp::solve(&tr, z0, None, sqp)?;
-        Ok::<_, OptimError>(Some(finish(&tr, &r, &format!("{} via {label}", g.label))))
-    };
-    if !sols.iter().any(|s| s.converged) && !past(sqp.deadline) {
-        sols.extend(continued(
-            &problem.with_wind_scaled(0.5),
-            "half wind",
-            f64::INFINITY,
-        )?);
-    }
-    if !sols.iter().any(|s| s.converged) && !past(sqp.deadline) {
-        // Strong shear close to the ground (a small power-law exponent with a small h_min) is
-        // the hardest case: a cycle with a higher floor first, then lowered to the asked h_min.
-        let high = problem.with_h_min(problem.ocp.h_min_m.max(0.5) * 3.0);
-        sols.extend(continued(&high, "raised floor", 1e-3)?);
-    }
-    if !sols.iter().any(|s| s.converged) && !past(sqp.deadline) {
-        if let Some(b) = sols
-            .iter()
-            .filter(|s| s.feas_residual < 1e-3)
-            .max_by(|a, b| a.avg_net_power_w.total_cmp(&b.avg_net_power_w))
-            .cloned()
-        {
-            let tr = transcription::Transcription::new(problem, b.turn_sign);
-            if let Some(z0) = tr.pack(&b) {
-                let r = sqp::solve(&tr, z0, Some(&b.multipliers), sqp)?;
-                let mut c = finish(&tr, &r, &format!("{} continued", b.starts[0].label));
-                c.iterations += b.iterations;
-                sols.push(c);
-            }
-        }
-    }
-    let reports: Vec<StartReport> = sols.iter().map(|s| s.starts[0].clone()).collect();
-    let best = pick_best(sols).ok_or_else(|| OptimError::BadSettings("no start".into()))?;
-    let mut best = best;
-    best.starts = reports;
-    best.solve_ms = t0.elapsed().as_secs_f64() * 1e3;
-    Ok(best)
-}
-
-fn past(deadline: Option<Instant>) -> bool {
-    deadline.is_some_and(|d| Instant::now() >= d)
-}
-
-/// Best of several solutions: converged ones by objective, else the least infeasible.
-fn pick_best(sols: Vec<CycleSolution>) -> Option<CycleSolution> {
-    let key = |s: &CycleSolution| -> (u8, f64) {
-        let obj = s.avg_net_power_w;
-        if s.converged {
-            (0, -obj)
-        } else if s.feas_residual < 1e-4 {
-            (1, -obj)
-        } else {
-            (2, s.feas_residual)
-        }
-    };
-    sols.into_iter().min_by(|a, b| {
-        let (ka, kb) = (key(a), key(b));
-        ka.0.cmp(&kb.0).then(ka.1.total_cmp(&kb.1))
-    })
 }
 
 /// Build the user-facing solution from the raw SQP result.
-fn finish(tr: &transcription::Transcription, r: &sqp::SqpResult, label: &str) -> CycleSolution {
+pub(crate) fn finish(
+    tr: &transcription::Transcription,
+    r: &sqp::SqpResult,
+    label: &str,
+) -> CycleSolution {
     let m = tr.m;
     let z = &r.z;
     let tf = z[tr.itf()];

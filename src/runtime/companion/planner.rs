@@ -5,6 +5,8 @@
 
 use super::plan::Plan;
 use crate::config::aircraft::AircraftFile;
+use crate::optim::atlas::Atlas;
+use crate::optim::starts::{solve_with_starts, Seed, StartStrategy};
 use crate::optim::{
     problem_with_sun, solve_cycle, CycleProblem, CycleSolution, Objective, OcpSettings, SqpSettings,
 };
@@ -217,9 +219,23 @@ fn to_plan(sol: &CycleSolution, req: &PlanRequest, prob: &CycleProblem) -> Plan 
     }
 }
 
-/// Solve (blocking): the DS cycle (warm-started when possible, else the multistart), and,
-/// when asked, the no-wind comparison with the time left. Only converged solutions count.
+/// Solve (blocking) with the shipped atlas ([`crate::optim::atlas::builtin_for`]); see
+/// [`solve_with_atlas`].
 pub fn solve(req: PlanRequest) -> PlanOutcome {
+    let prob = problem(&req);
+    let atlas = crate::optim::atlas::builtin_for(&prob);
+    solve_with_atlas(req, atlas)
+}
+
+/// Solve (blocking): the DS cycle, and, when asked, the no-wind comparison with the time
+/// left. Only converged solutions count.
+///
+/// A re-plan (a warm start given) starts from the plan being flown AND from the atlas entry
+/// nearest to the new conditions, in parallel, and keeps the better; when neither converges,
+/// the cold multistart follows within the same deadline. A first plan runs the cold
+/// multistart with the atlas's nearest entries among its starts. An atlas that does not
+/// serve the problem (another aircraft or `M`) contributes nothing.
+pub fn solve_with_atlas(req: PlanRequest, atlas: Option<&Atlas>) -> PlanOutcome {
     let t0 = Instant::now();
     let prob = problem(&req);
     let sqp = SqpSettings {
@@ -227,12 +243,23 @@ pub fn solve(req: PlanRequest) -> PlanOutcome {
         deadline: Some(req.deadline),
         ..SqpSettings::default()
     };
-    let warm = req.warm.as_ref().map(|w| &w.0);
-    let mut res = solve_cycle(&prob, &sqp, warm);
-    // A warm start that fails gets one cold multistart within the same deadline.
-    if warm.is_some() && !matches!(&res, Ok(s) if s.converged) && Instant::now() < req.deadline {
-        res = solve_cycle(&prob, &sqp, None);
-    }
+    let near = |k: usize| atlas.map(|a| a.nearest(&prob, k)).unwrap_or_default();
+    let res = match req.warm.as_ref() {
+        Some(w) => {
+            let mut seeds = vec![Seed {
+                label: "flown plan".into(),
+                cycle: w.0.clone(),
+            }];
+            seeds.extend(near(1));
+            let r = solve_with_starts(&prob, &sqp, &StartStrategy::seeds_only(), &seeds);
+            if !matches!(&r, Ok(s) if s.converged) && Instant::now() < req.deadline {
+                solve_with_starts(&prob, &sqp, &StartStrategy::cold(prob.ocp.nodes), &near(2))
+            } else {
+                r
+            }
+        }
+        None => solve_with_starts(&prob, &sqp, &StartStrategy::cold(prob.ocp.nodes), &near(2)),
+    };
     let mut message = String::new();
     let (plan, warm_out) = match res {
         Ok(sol) if sol.converged => (Some(to_plan(&sol, &req, &prob)), Some(Warm(sol))),
@@ -315,6 +342,51 @@ mod tests {
             Some(p) => assert!(p.is_valid()),
             None => assert!(!out.message.is_empty() && out.warm.is_none(), "{out:?}"),
         }
+    }
+
+    #[test]
+    fn a_corrupt_or_mismatched_atlas_is_refused_by_name_and_the_plan_comes_from_the_cold_start() {
+        let dir = std::env::temp_dir().join(format!("dynsoar-atlas-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let ac = crate::config::aircraft::load_or_default(None)
+            .unwrap()
+            .aircraft();
+        // Corrupt: not JSON.
+        let bad = dir.join("corrupt_atlas.json");
+        std::fs::write(&bad, "{ not an atlas").unwrap();
+        let e = Atlas::load(&bad, &ac, 30).unwrap_err().to_string();
+        assert!(e.contains("corrupt_atlas.json"), "{e}");
+        // Mismatched: built for a heavier aircraft, and for another M.
+        let mut other = ac;
+        other.mass_kg *= 1.5;
+        let heavy = dir.join("heavy_atlas.json");
+        Atlas::new(&other, 30, Default::default())
+            .save(&heavy)
+            .unwrap();
+        let e = Atlas::load(&heavy, &ac, 30).unwrap_err().to_string();
+        assert!(
+            e.contains("heavy_atlas.json") && e.contains("aircraft"),
+            "{e}"
+        );
+        let m60 = dir.join("m60_atlas.json");
+        Atlas::new(&ac, 60, Default::default()).save(&m60).unwrap();
+        let e = Atlas::load(&m60, &ac, 30).unwrap_err().to_string();
+        assert!(e.contains("m60_atlas.json") && e.contains("M = 60"), "{e}");
+        // The caller goes on without it: the cold multistart plans.
+        let out = solve_with_atlas(request(60.0), None);
+        assert!(out.plan.as_ref().is_some_and(|p| p.is_valid()), "{out:?}");
+        // A mismatched atlas handed in anyway contributes no start.
+        let mut wrong = Atlas::new(&other, 30, Default::default());
+        let p = problem(&request(1.0));
+        let sol = solve_cycle(&p, &SqpSettings::default(), None).unwrap();
+        wrong
+            .entries
+            .push(crate::optim::atlas::Entry::from_solution(
+                crate::optim::atlas::Key::of(&p),
+                &sol,
+            ));
+        assert!(wrong.nearest(&p, 3).is_empty());
+        std::fs::remove_dir_all(&dir).ok();
     }
 
     #[test]

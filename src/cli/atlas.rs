@@ -1,0 +1,248 @@
+//! `dynsoar atlas build`: the cycle atlas shipped under `params/atlas/` (best-known cycles
+//! over a grid of conditions, warm starts of the production solves; see
+//! `dynsoar::optim::atlas`), and `dynsoar atlas check`.
+
+use anyhow::Context;
+use dynsoar::config::aircraft;
+use dynsoar::optim::atlas::{build_entry, Atlas, BuildInfo, Entry, Key};
+use dynsoar::optim::starts::Seed;
+use dynsoar::optim::{problem_with_sun, CycleProblem, OcpSettings, SqpSettings};
+use dynsoar::physics::sun::paper_sun;
+use dynsoar::physics::wind::{WindField, WindProfile};
+use std::path::PathBuf;
+
+/// The settings an atlas serves.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AtlasSettings {
+    /// The paper's problem as `dynsoar day` and `optimize` solve it: M = 100, h_min 1 m,
+    /// no smoothing.
+    Paper,
+    /// The companion's: M = 40, clearance 2.5 m, smoothing 10 W.
+    Companion,
+}
+
+/// `dynsoar atlas ...`.
+#[derive(clap::Subcommand, Debug)]
+pub enum Command {
+    /// Search the best-known cycle at every condition of the atlas grid and write the atlas.
+    Build(BuildArgs),
+    /// Load an atlas for the paper glider and its M, or report why it is refused.
+    Check(CheckArgs),
+}
+
+/// Arguments of `dynsoar atlas build`.
+#[derive(clap::Args, Debug)]
+#[command(
+    after_help = "Examples:\n  nice -n 10 dynsoar atlas build --settings companion --threads 1\n  nice -n 10 dynsoar atlas build --settings paper --threads 1\n\nThe grid (solar hours of day 180 at 45 deg N, wind directions, wind speeds at 20 m and\nexponents) is fixed, so the file is reproducible; rebuild the binary to ship a new file."
+)]
+pub struct BuildArgs {
+    /// Which settings.
+    #[arg(long, value_enum)]
+    pub settings: AtlasSettings,
+    /// Output file (default: params/atlas/paper_glider_m100.json or
+    /// params/atlas/paper_glider_m40_companion.json).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Worker threads.
+    #[arg(long, default_value_t = 1)]
+    pub threads: usize,
+    /// Only the first N conditions of the grid (a quick look).
+    #[arg(long)]
+    pub limit: Option<usize>,
+}
+
+/// Arguments of `dynsoar atlas check`.
+#[derive(clap::Args, Debug)]
+pub struct CheckArgs {
+    /// The atlas file.
+    pub file: PathBuf,
+    /// Node count it must serve.
+    #[arg(long, default_value_t = 100)]
+    pub nodes: usize,
+}
+
+/// One grid condition.
+#[derive(Clone, Copy, Debug)]
+struct Condition {
+    hour: f64,
+    wind_from_deg: f64,
+    v20_mps: f64,
+    exponent: f64,
+}
+
+/// The grid: solar hours of day 180 at 45 deg N (night once: the sun's azimuth does not
+/// matter there), wind directions, speeds at 20 m and exponents. Its values lie between the
+/// round numbers a test set would use.
+fn grid(s: AtlasSettings) -> Vec<Condition> {
+    let (hours, dirs, speeds, exps): (&[f64], &[f64], &[f64], &[f64]) = match s {
+        AtlasSettings::Paper => (
+            &[5.5, 7.5, 9.5, 12.5, 15.5, 17.5, 19.5],
+            &[0.0],
+            &[6.1, 9.7],
+            &[0.22],
+        ),
+        AtlasSettings::Companion => (
+            &[5.3, 8.2, 11.7, 15.4, 18.7],
+            &[0.0, 180.0],
+            &[4.6, 7.9, 11.2],
+            &[0.16, 0.31],
+        ),
+    };
+    let mut out = Vec::new();
+    // Night first, then the day; within each sun, the speeds in increasing order so that each
+    // condition continues from the previous one.
+    for &hour in std::iter::once(&1.3).chain(hours.iter()) {
+        let ds: &[f64] = if hour == 1.3 { &[0.0] } else { dirs };
+        for &wind_from_deg in ds {
+            for &exponent in exps {
+                for &v20_mps in speeds {
+                    out.push(Condition {
+                        hour,
+                        wind_from_deg,
+                        v20_mps,
+                        exponent,
+                    });
+                }
+            }
+        }
+    }
+    out
+}
+
+fn ocp_of(s: AtlasSettings, ac: &aircraft::AircraftFile) -> OcpSettings {
+    let mut o = OcpSettings::for_aircraft(&ac.aircraft());
+    match s {
+        AtlasSettings::Paper => {
+            o.nodes = 100;
+            o.h_min_m = 1.0;
+            o.thrust_max_n = 30.0;
+            o.v_min_mps = 7.7929;
+        }
+        AtlasSettings::Companion => {
+            o.nodes = 40;
+            o.h_min_m = 2.5;
+            o.control_rate_weight_w = 10.0;
+        }
+    }
+    o
+}
+
+fn problem_of(s: AtlasSettings, ac: &aircraft::AircraftFile, c: &Condition) -> CycleProblem {
+    let mut wind = WindField::new(WindProfile::PowerLaw {
+        v_ref_mps: c.v20_mps,
+        h_ref_m: 20.0,
+        exponent: c.exponent,
+    });
+    wind.from_rad = c.wind_from_deg.to_radians();
+    problem_with_sun(
+        ac,
+        wind,
+        &paper_sun(45.0, 180.0, c.hour),
+        1.0,
+        ocp_of(s, ac),
+    )
+}
+
+/// Run `dynsoar atlas ...`.
+pub fn run(c: Command) -> anyhow::Result<()> {
+    match c {
+        Command::Build(a) => build(a),
+        Command::Check(a) => {
+            let ac = aircraft::load_or_default(None)?;
+            let at = Atlas::load(&a.file, &ac.aircraft(), a.nodes)?;
+            println!(
+                "{}: {} entries, M = {}, aircraft {} ({}), built by `{}`",
+                a.file.display(),
+                at.entries.len(),
+                at.nodes,
+                at.aircraft,
+                at.build.settings,
+                at.build.command
+            );
+            Ok(())
+        }
+    }
+}
+
+fn build(a: BuildArgs) -> anyhow::Result<()> {
+    let ac = aircraft::load_or_default(None)?;
+    let (name, label) = match a.settings {
+        AtlasSettings::Paper => ("params/atlas/paper_glider_m100.json", "paper"),
+        AtlasSettings::Companion => ("params/atlas/paper_glider_m40_companion.json", "companion"),
+    };
+    let out = a.out.clone().unwrap_or_else(|| PathBuf::from(name));
+    let mut conds = grid(a.settings);
+    if let Some(n) = a.limit {
+        conds.truncate(n);
+    }
+    let ocp = ocp_of(a.settings, &ac);
+    let mut atlas = Atlas::new(
+        &ac.aircraft(),
+        ocp.nodes,
+        BuildInfo {
+            settings: label.into(),
+            control_rate_weight_w: ocp.control_rate_weight_w,
+            tf_bounds_s: [ocp.tf_min_s, ocp.tf_max_s],
+            command: format!(
+                "dynsoar atlas build --settings {label}{}",
+                a.limit.map(|n| format!(" --limit {n}")).unwrap_or_default()
+            ),
+        },
+    );
+    let sqp = SqpSettings {
+        threads: a.threads.max(1),
+        ..SqpSettings::default()
+    };
+    let pb = super::day::progress(conds.len() as u64, "atlas");
+    let t0 = std::time::Instant::now();
+    let mut prev: Option<dynsoar::optim::CycleSolution> = None;
+    for (i, c) in conds.iter().enumerate() {
+        let p = problem_of(a.settings, &ac, c);
+        // Continuation from the previous condition (same sun, the next speed or exponent).
+        let seeds: Vec<Seed> = prev
+            .iter()
+            .map(|s| Seed {
+                label: "previous condition".into(),
+                cycle: s.clone(),
+            })
+            .collect();
+        let sol = build_entry(&p, &sqp, &seeds)?;
+        if sol.converged {
+            atlas.entries.push(Entry::from_solution(Key::of(&p), &sol));
+            prev = Some(sol.clone());
+        } else {
+            prev = None;
+        }
+        pb.inc(1);
+        eprintln!(
+            "[{:>4}/{}] {:>6.0} s  hour {:4.1} from {:3.0} deg  V20 {:4.1}  p {:.2}: {} {:+.2} W t_f {:.1} s",
+            i + 1,
+            conds.len(),
+            t0.elapsed().as_secs_f64(),
+            c.hour,
+            c.wind_from_deg,
+            c.v20_mps,
+            c.exponent,
+            sol.status.as_str(),
+            sol.avg_net_power_w,
+            sol.tf_s
+        );
+        if (i + 1) % 20 == 0 {
+            atlas
+                .save(&out)
+                .with_context(|| format!("writing {}", out.display()))?;
+        }
+    }
+    pb.finish_and_clear();
+    atlas
+        .save(&out)
+        .with_context(|| format!("writing {}", out.display()))?;
+    println!(
+        "{}: {} entries of {} conditions in {:.0} s",
+        out.display(),
+        atlas.entries.len(),
+        conds.len(),
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
+}

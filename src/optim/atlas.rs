@@ -1,0 +1,453 @@
+//! The cycle atlas: best-known cycles over the condition space, stored as warm starts.
+//!
+//! An atlas holds, for one aircraft and one node count `M`, cycles found by a slow search
+//! ([`build_entry`]) at a grid of conditions. A solve looks up the entries nearest to its own
+//! conditions ([`Atlas::nearest`]) and starts from them ([`super::starts::Seed`]); nothing
+//! from an atlas is used without a converged re-solve of the actual problem.
+//!
+//! # Conditions (the lookup key, [`Key`])
+//! What selects the cycle, in the wind-aligned frame:
+//! - the sun as the vector `(I_1 / 100 W) s` (eq. 22 `I_1` times the unit sun vector of the
+//!   wind frame): zero at night, so every night entry is one point whatever the sun's azimuth;
+//! - the wind as its speed at 20 m and its local exponent `h V_w'(h) / V_w(h)` at 10 m
+//!   (for a power law `V_R (h / H_R)^p` these are `V_R (20 / H_R)^p` and `p`, so `H_R` needs
+//!   no axis of its own; a log law maps to its own pair);
+//! - the clearance `h_min`.
+//!
+//! The distance is Euclidean in these features divided by [`FEATURE_SCALE`].
+//!
+//! # File (JSON)
+//! `format`, the aircraft [`fingerprint`], `nodes` (`M`), the settings of the search
+//! (informative) and the entries (states and controls as `f32`). A file that does not parse,
+//! has another format, another aircraft's fingerprint or another `M` is refused by
+//! [`Atlas::load`] with an error naming the file; callers then solve without it.
+
+use super::starts::Seed;
+use super::{CycleProblem, CycleSolution, Multipliers, OptimError, SolveStatus};
+use crate::physics::dynamics::{Aircraft, Control, State};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Format version of the atlas file.
+pub const FORMAT: u32 = 1;
+
+/// Scales of the key's features: sun vector (3, per 100 W of `I_1`), wind at 20 m (m/s),
+/// local exponent, clearance (m).
+pub const FEATURE_SCALE: [f64; 6] = [0.15, 0.15, 0.15, 1.0, 0.06, 1.5];
+
+/// The conditions of a cycle problem, as the atlas compares them.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Key {
+    /// `I_1 s / 100 W`, wind-aligned frame.
+    pub sun: [f64; 3],
+    /// Wind speed at 20 m, m/s.
+    pub v20_mps: f64,
+    /// Local exponent `h V_w' / V_w` at 10 m.
+    pub exponent: f64,
+    /// Clearance `h_min`, m.
+    pub h_min_m: f64,
+}
+
+impl Key {
+    /// The key of a problem.
+    pub fn of(problem: &CycleProblem) -> Key {
+        let f = problem.i1_w / 100.0;
+        let d = problem.sun_dir;
+        let w = &problem.model.wind;
+        let v20 = w.speed_mps(20.0);
+        let (v10, g10) = w.speed_and_gradient(10.0f64);
+        let exponent = if v10 > 1e-6 { 10.0 * g10 / v10 } else { 0.0 };
+        Key {
+            sun: [f * d[0], f * d[1], f * d[2]],
+            v20_mps: v20,
+            exponent,
+            h_min_m: problem.ocp.h_min_m,
+        }
+    }
+
+    fn features(&self) -> [f64; 6] {
+        [
+            self.sun[0],
+            self.sun[1],
+            self.sun[2],
+            self.v20_mps,
+            self.exponent,
+            self.h_min_m,
+        ]
+    }
+
+    /// Scaled distance to another key.
+    pub fn distance(&self, other: &Key) -> f64 {
+        let (a, b) = (self.features(), other.features());
+        (0..6)
+            .map(|i| ((a[i] - b[i]) / FEATURE_SCALE[i]).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    }
+
+    fn is_finite(&self) -> bool {
+        self.features().iter().all(|v| v.is_finite())
+    }
+}
+
+/// One stored cycle.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Entry {
+    /// Conditions.
+    pub key: Key,
+    /// `E_sp / t_f` the search found, W.
+    pub avg_net_power_w: f64,
+    /// `t_f`, s.
+    pub tf_s: f64,
+    /// Turn sign.
+    pub turn_sign: f64,
+    /// Node states `[V, psi, gamma, h, x, y]`.
+    pub states: Vec<[f32; 6]>,
+    /// Interval controls `[mu, C_L, T]`.
+    pub controls: Vec<[f32; 3]>,
+}
+
+impl Entry {
+    /// From a solution.
+    pub fn from_solution(key: Key, s: &CycleSolution) -> Entry {
+        Entry {
+            key,
+            avg_net_power_w: s.avg_net_power_w,
+            tf_s: s.tf_s,
+            turn_sign: s.turn_sign,
+            states: s
+                .states
+                .iter()
+                .map(|x| x.to_array().map(|v| v as f32))
+                .collect(),
+            controls: s
+                .controls
+                .iter()
+                .map(|u| u.to_array().map(|v| v as f32))
+                .collect(),
+        }
+    }
+
+    /// As a warm-start cycle (no multipliers).
+    pub fn cycle(&self) -> CycleSolution {
+        let m = self.controls.len();
+        let states: Vec<State<f64>> = self
+            .states
+            .iter()
+            .map(|x| State::from_array(x.map(f64::from)))
+            .collect();
+        let controls: Vec<Control<f64>> = self
+            .controls
+            .iter()
+            .map(|u| {
+                let u = u.map(f64::from);
+                Control {
+                    mu_rad: u[0],
+                    cl: u[1],
+                    thrust_n: u[2],
+                }
+            })
+            .collect();
+        CycleSolution {
+            status: SolveStatus::Converged,
+            converged: true,
+            tf_s: self.tf_s,
+            t_s: (0..=m).map(|k| self.tf_s * k as f64 / m as f64).collect(),
+            states,
+            controls,
+            energy: Default::default(),
+            energy_closure_j: 0.0,
+            avg_net_power_w: self.avg_net_power_w,
+            p_thrust_max_w: 0.0,
+            min_clearance_m: 0.0,
+            h_min_m: self.key.h_min_m,
+            iterations: 0,
+            solve_ms: 0.0,
+            qp_ms: 0.0,
+            qps: 0,
+            qp_iterations: 0,
+            kkt_residual: 0.0,
+            feas_residual: 0.0,
+            turn_sign: if self.turn_sign < 0.0 { -1.0 } else { 1.0 },
+            substeps: 0,
+            starts: Vec::new(),
+            multipliers: Multipliers::default(),
+        }
+    }
+
+    fn is_consistent(&self, nodes: usize) -> bool {
+        self.controls.len() == nodes
+            && self.states.len() == nodes + 1
+            && self.tf_s.is_finite()
+            && self.tf_s > 0.0
+            && self.avg_net_power_w.is_finite()
+            && self.key.is_finite()
+            && self.states.iter().flatten().all(|v| v.is_finite())
+            && self.controls.iter().flatten().all(|v| v.is_finite())
+    }
+}
+
+/// What the search that built an atlas used (informative: a lookup only compares the
+/// aircraft and `M`).
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct BuildInfo {
+    /// Name of the settings (`paper`, `companion`).
+    pub settings: String,
+    /// Control-smoothness weight, W.
+    pub control_rate_weight_w: f64,
+    /// `t_f` bounds, s.
+    pub tf_bounds_s: [f64; 2],
+    /// Command that rebuilds the file.
+    pub command: String,
+}
+
+/// An atlas file.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Atlas {
+    /// [`FORMAT`].
+    pub format: u32,
+    /// [`fingerprint`] of the aircraft.
+    pub aircraft: String,
+    /// Node count `M` of every entry.
+    pub nodes: usize,
+    /// How it was built.
+    pub build: BuildInfo,
+    /// The cycles.
+    pub entries: Vec<Entry>,
+}
+
+/// Why an atlas was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum AtlasError {
+    /// Unreadable or not an atlas.
+    #[error("atlas {path}: {why}")]
+    Corrupt {
+        /// The file.
+        path: String,
+        /// What is wrong.
+        why: String,
+    },
+    /// Built for another aircraft or another `M`.
+    #[error("atlas {path} does not match: {why}")]
+    Mismatch {
+        /// The file.
+        path: String,
+        /// What differs.
+        why: String,
+    },
+}
+
+/// A fingerprint of the aircraft parameters the cycle depends on (FNV-1a over their bit
+/// patterns, rounded to 9 significant digits so that a TOML round trip does not change it).
+pub fn fingerprint(a: &Aircraft) -> String {
+    let vals = [
+        a.mass_kg,
+        a.wing_span_m,
+        a.wing_area_m2,
+        a.cd0,
+        a.k_d,
+        a.cl_max,
+        a.bank_max_rad,
+        a.v_min_mps,
+        a.thrust_max_n,
+        a.solar.eta_sc,
+        a.solar.eta_asc,
+        a.solar.eta_m,
+        a.solar.eta_t,
+    ];
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for v in vals {
+        let r = format!("{v:.9e}");
+        for b in r.bytes() {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    format!("{h:016x}")
+}
+
+impl Atlas {
+    /// An empty atlas for an aircraft and node count.
+    pub fn new(aircraft: &Aircraft, nodes: usize, build: BuildInfo) -> Atlas {
+        Atlas {
+            format: FORMAT,
+            aircraft: fingerprint(aircraft),
+            nodes,
+            build,
+            entries: Vec::new(),
+        }
+    }
+
+    /// Parse and check an atlas file's text against the aircraft and `M` it must serve.
+    pub fn from_text(
+        path: &str,
+        text: &str,
+        aircraft: &Aircraft,
+        nodes: usize,
+    ) -> Result<Atlas, AtlasError> {
+        let corrupt = |why: String| AtlasError::Corrupt {
+            path: path.to_string(),
+            why,
+        };
+        let a: Atlas = serde_json::from_str(text).map_err(|e| corrupt(e.to_string()))?;
+        if a.format != FORMAT {
+            return Err(corrupt(format!(
+                "format {} (this build reads {FORMAT})",
+                a.format
+            )));
+        }
+        let mismatch = |why: String| AtlasError::Mismatch {
+            path: path.to_string(),
+            why,
+        };
+        let fp = fingerprint(aircraft);
+        if a.aircraft != fp {
+            return Err(mismatch(format!(
+                "built for aircraft {}, this aircraft is {fp}",
+                a.aircraft
+            )));
+        }
+        if a.nodes != nodes {
+            return Err(mismatch(format!(
+                "built for M = {}, asked M = {nodes}",
+                a.nodes
+            )));
+        }
+        if let Some(i) = a.entries.iter().position(|e| !e.is_consistent(a.nodes)) {
+            return Err(corrupt(format!("entry {i} is inconsistent")));
+        }
+        Ok(a)
+    }
+
+    /// Read and check an atlas file (see [`Atlas::from_text`]).
+    pub fn load(path: &Path, aircraft: &Aircraft, nodes: usize) -> Result<Atlas, AtlasError> {
+        let name = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| AtlasError::Corrupt {
+            path: name.clone(),
+            why: e.to_string(),
+        })?;
+        Atlas::from_text(&name, &text, aircraft, nodes)
+    }
+
+    /// Write the atlas (compact JSON).
+    pub fn save(&self, path: &Path) -> std::io::Result<()> {
+        let text = serde_json::to_string(self).map_err(std::io::Error::other)?;
+        if let Some(d) = path.parent() {
+            if !d.as_os_str().is_empty() {
+                std::fs::create_dir_all(d)?;
+            }
+        }
+        let tmp = path.with_extension("tmp");
+        std::fs::write(&tmp, text)?;
+        std::fs::rename(tmp, path)
+    }
+
+    /// Whether this atlas serves `problem` (same aircraft and `M`).
+    pub fn serves(&self, problem: &CycleProblem) -> bool {
+        self.nodes == problem.ocp.nodes && self.aircraft == fingerprint(&problem.model.aircraft)
+    }
+
+    /// The `k` entries nearest to `problem`'s conditions, nearest first, as seeds (none when
+    /// the atlas does not serve the problem).
+    pub fn nearest(&self, problem: &CycleProblem, k: usize) -> Vec<Seed> {
+        if !self.serves(problem) {
+            return Vec::new();
+        }
+        let key = Key::of(problem);
+        let mut d: Vec<(f64, &Entry)> = self
+            .entries
+            .iter()
+            .map(|e| (key.distance(&e.key), e))
+            .collect();
+        d.sort_by(|a, b| a.0.total_cmp(&b.0));
+        d.into_iter()
+            .take(k)
+            .map(|(dist, e)| Seed {
+                label: format!("atlas {:.0} s d {dist:.2}", e.tf_s),
+                cycle: e.cycle(),
+            })
+            .collect()
+    }
+}
+
+/// The atlases shipped under `params/atlas/` (file name, text), compiled in.
+pub const BUILTIN: [(&str, &str); 2] = [
+    (
+        "params/atlas/paper_glider_m100.json",
+        include_str!("../../params/atlas/paper_glider_m100.json"),
+    ),
+    (
+        "params/atlas/paper_glider_m40_companion.json",
+        include_str!("../../params/atlas/paper_glider_m40_companion.json"),
+    ),
+];
+
+/// The shipped atlas that serves `problem` (same aircraft and `M`), parsed once; `None` when
+/// none does (then the solve runs without atlas entries).
+pub fn builtin_for(problem: &CycleProblem) -> Option<&'static Atlas> {
+    static PARSED: std::sync::OnceLock<Vec<Atlas>> = std::sync::OnceLock::new();
+    let all = PARSED.get_or_init(|| {
+        BUILTIN
+            .iter()
+            .filter_map(|(_, text)| serde_json::from_str::<Atlas>(text).ok())
+            .filter(|a| a.format == FORMAT && a.entries.iter().all(|e| e.is_consistent(a.nodes)))
+            .collect()
+    });
+    all.iter()
+        .find(|a| a.serves(problem) && !a.entries.is_empty())
+}
+
+/// The slow search of one atlas entry: the cold strategy with every `t_f` band refined, plus
+/// the given neighbouring cycles, best kept.
+pub fn build_entry(
+    problem: &CycleProblem,
+    sqp: &super::SqpSettings,
+    neighbours: &[Seed],
+) -> Result<CycleSolution, OptimError> {
+    let mut strategy = super::starts::StartStrategy::cold(problem.ocp.nodes);
+    strategy.refine = 5;
+    super::starts::solve_with_starts(problem, sqp, &strategy, neighbours)
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+    use super::*;
+
+    #[test]
+    fn the_fingerprint_tells_aircraft_apart() {
+        let a = Aircraft::paper();
+        let mut b = a;
+        b.mass_kg += 0.1;
+        assert_eq!(fingerprint(&a), fingerprint(&Aircraft::paper()));
+        assert_ne!(fingerprint(&a), fingerprint(&b));
+    }
+
+    #[test]
+    fn a_power_law_key_does_not_depend_on_the_reference_height_alone() {
+        use crate::physics::wind::{WindField, WindProfile};
+        let w1 = WindField::new(WindProfile::PowerLaw {
+            v_ref_mps: 8.0,
+            h_ref_m: 20.0,
+            exponent: 0.25,
+        });
+        // The same profile written at H_R = 40 m.
+        let w2 = WindField::new(WindProfile::PowerLaw {
+            v_ref_mps: 8.0 * 2f64.powf(0.25),
+            h_ref_m: 40.0,
+            exponent: 0.25,
+        });
+        let ac = crate::config::aircraft::from_str(
+            "aircraft",
+            crate::config::aircraft::PAPER_GLIDER_TOML,
+        )
+        .unwrap();
+        let ocp = super::super::OcpSettings::for_aircraft(&ac.aircraft());
+        let sun = crate::physics::sun::paper_sun(45.0, 180.0, 18.0);
+        let p1 = super::super::problem_with_sun(&ac, w1, &sun, 1.0, ocp.clone());
+        let p2 = super::super::problem_with_sun(&ac, w2, &sun, 1.0, ocp);
+        let (k1, k2) = (Key::of(&p1), Key::of(&p2));
+        assert!(k1.distance(&k2) < 1e-6, "{k1:?} {k2:?}");
+        assert!((k1.exponent - 0.25).abs() < 1e-6 && (k1.v20_mps - 8.0).abs() < 1e-6);
+    }
+}
