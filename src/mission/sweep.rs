@@ -132,8 +132,13 @@ fn conditions(site: &DaySite, t: f64, with_wind: bool) -> CycleConditions {
     }
 }
 
+/// Every this many times the forward pass of a warm-started sweep also runs the cold
+/// multistart and keeps the better cycle: a neighbour's cycle can hold the chain in its basin
+/// across sunrise and sunset, where the best cycle changes shape.
+pub const COLD_EVERY: usize = 2;
+
 /// One chain of solves through `times`: forward, each time from its neighbour (the first
-/// from the multistart), then, unless `Cold`, backward from the last time to the first, each
+/// from the multistart, every [`COLD_EVERY`]-th also from the multistart), then, unless `Cold`, backward from the last time to the first, each
 /// from the better cycle of the next time (the last from the first time's, the day being
 /// periodic), keeping at each time the better of the two. `tick` is called once per time
 /// of each pass.
@@ -146,14 +151,15 @@ fn chain<S: CycleSolver>(
     tick: &(dyn Fn() + Sync),
 ) -> Result<Vec<CycleSummary>, MissionError> {
     let mut best: Vec<(CycleSummary, S::Warm)> = Vec::with_capacity(times.len());
-    for &t in times {
+    for (i, &t) in times.iter().enumerate() {
         let when = conditions(site, t, with_wind);
         let w = match policy {
             WarmPolicy::Neighbour | WarmPolicy::NeighbourFallback => best.last().map(|b| &b.1),
             WarmPolicy::Cold => None,
         };
         let (mut sum, mut next) = solver.solve(&when, w)?;
-        if policy == WarmPolicy::NeighbourFallback && w.is_some() && !sum.converged {
+        let fallback = policy == WarmPolicy::NeighbourFallback && !sum.converged;
+        if w.is_some() && (fallback || i % COLD_EVERY == 0) {
             let (cold_sum, cold_next) = solver.solve(&when, None)?;
             if solver.better(&cold_sum, &sum) {
                 (sum, next) = (cold_sum, cold_next);

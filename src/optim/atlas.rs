@@ -28,6 +28,9 @@ use crate::physics::dynamics::{Aircraft, Control, State};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
+/// Largest scaled distance ([`Key::distance`]) at which an entry is used as a start.
+pub const MAX_SEED_DISTANCE: f64 = 2.5;
+
 /// Format version of the atlas file.
 pub const FORMAT: u32 = 1;
 
@@ -347,8 +350,9 @@ impl Atlas {
         self.nodes == problem.ocp.nodes && self.aircraft == fingerprint(&problem.model.aircraft)
     }
 
-    /// The `k` entries nearest to `problem`'s conditions, nearest first, as seeds (none when
-    /// the atlas does not serve the problem).
+    /// The `k` entries nearest to `problem`'s conditions within [`MAX_SEED_DISTANCE`],
+    /// nearest first, as seeds (none when the atlas does not serve the problem: a far entry
+    /// costs iterations and brings no better basin).
     pub fn nearest(&self, problem: &CycleProblem, k: usize) -> Vec<Seed> {
         if !self.serves(problem) {
             return Vec::new();
@@ -361,6 +365,7 @@ impl Atlas {
             .collect();
         d.sort_by(|a, b| a.0.total_cmp(&b.0));
         d.into_iter()
+            .filter(|(dist, _)| *dist <= MAX_SEED_DISTANCE)
             .take(k)
             .map(|(dist, e)| Seed {
                 label: format!("atlas {:.0} s d {dist:.2}", e.tf_s),

@@ -11,7 +11,8 @@
 //!    resolution (with its multipliers when the node count and the turn sense match);
 //! 2. **default circles** ([`circles`]): the two shapes of [`guess::default_starts`] (tilted,
 //!    wide) and banked circles whose `t_f` spans the problem's `t_f` range from short to
-//!    long, in both senses. With [`StartStrategy::screen_nodes`] below the problem's `M`
+//!    long, in both senses, and a flat circle high in the layer (close to the no-wind
+//!    loiter, the floor dynamic soaring must beat). With [`StartStrategy::screen_nodes`] below the problem's `M`
 //!    they are first solved on that coarse grid, and only the [`StartStrategy::refine`] best
 //!    (at most one per sense and `t_f` band) are refined at full `M` from their coarse cycle;
 //! 3. **continuation**, only while nothing has converged: the first circle solved at half
@@ -119,6 +120,18 @@ pub fn circles(problem: &CycleProblem, multistart: bool, tf_diverse: bool) -> Ve
     let hi = (0.9 * o.tf_max_s).max(lo);
     let n = 4;
     let vw = problem.model.wind.profile.v_ref_mps();
+    // A flat circle high in the layer, where the shear is weak: close to the no-wind loiter,
+    // the floor of what dynamic soaring must beat.
+    let h_high = (0.4 * o.h_max_m).max(o.h_min_m + 2.0 * a.wing_span_m + base.h_mid_m);
+    for s in [1.0, -1.0] {
+        out.push(Start {
+            label: format!("high {}", if s > 0.0 { "+" } else { "-" }),
+            turn_sign: s,
+            h_mid_m: h_high,
+            tilt_m: 0.0,
+            ..base.clone()
+        });
+    }
     for i in 0..n {
         let tf = lo * (hi / lo).powf(i as f64 / (n - 1) as f64);
         let bank = (TAU * v0 / (g * tf))
