@@ -134,8 +134,11 @@ pub fn plot_history(tlog: &[u8], png: &Path) -> anyhow::Result<()> {
                     t = b - *boot0.get_or_insert(b);
                     h.push((t, g.relative_alt as f64 * 1e-3));
                 }
-                Some(M::BATTERY_STATUS(b)) if b.id == 0 && b.energy_consumed >= 0 => {
-                    e.push((t, b.energy_consumed as f64 * 100.0 * 1e-3));
+                // Instance 0 is the battery; `energy_consumed` (hJ) is net of charging, so it
+                // turns negative when the sun charges more than the motor draws. -1 means "not
+                // provided" (MAVLink).
+                Some(M::BATTERY_STATUS(b)) if b.id == 0 && b.energy_consumed != -1 => {
+                    e.push((t, -(b.energy_consumed as f64) * 100.0 / 3600.0));
                 }
                 Some(M::NAMED_VALUE_FLOAT(n)) if n.name.to_str().unwrap_or("") == "DS_STATE" => {
                     let on = n.value.round() as i32 == 5;
@@ -177,14 +180,17 @@ pub fn plot_history(tlog: &[u8], png: &Path) -> anyhow::Result<()> {
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
             (a.min(p.1), b.max(p.1))
         });
-    let (e0, e1) = if e0.is_finite() && e1 > e0 {
-        (e0, e1)
+    // Always show the zero line (the energy at the start), with a margin around the curve.
+    let (e0, e1) = if e0.is_finite() && e1.is_finite() {
+        let (lo, hi) = (e0.min(0.0), e1.max(0.0));
+        let pad = 0.05 * (hi - lo).max(0.1);
+        (lo - pad, hi + pad)
     } else {
-        (0.0, 1.0)
+        (-0.1, 0.1)
     };
     let mut c2 = ChartBuilder::on(&bottom)
         .caption(
-            "battery energy consumed (SITL BATTERY_STATUS)",
+            "battery energy since the start (BATTERY_STATUS id 0; up = charged)",
             ("sans-serif", 20),
         )
         .margin(10)
@@ -193,8 +199,12 @@ pub fn plot_history(tlog: &[u8], png: &Path) -> anyhow::Result<()> {
         .build_cartesian_2d(0.0..tmax, e0..e1)?;
     c2.configure_mesh()
         .x_desc("flight time, s")
-        .y_desc("kJ")
+        .y_desc("battery energy change, Wh")
         .draw()?;
+    c2.draw_series(LineSeries::new(
+        [(0.0, 0.0), (tmax, 0.0)],
+        BLACK.stroke_width(1),
+    ))?;
     c2.draw_series(
         eng.iter()
             .map(|&(a, b)| Rectangle::new([(a, e0), (b, e1)], GREEN.mix(0.15).filled())),

@@ -1,6 +1,7 @@
 //! `dynsoar log summary FILE.tlog`: what a flight did, from a tlog (the companion's or the
 //! SITL's): time in dynamic soaring, cycles flown, energy per cycle measured against
-//! planned, minimum height, events.
+//! planned, minimum height, events. `dynsoar log plot FILE.tlog -o FILE.png`: the demo's
+//! picture of height and battery energy over the flight.
 
 use anyhow::Context;
 use dynsoar::runtime::companion::tap::decode_frames;
@@ -17,6 +18,14 @@ pub enum Command {
         /// Print the summary as JSON.
         #[arg(long)]
         json: bool,
+    },
+    /// Plot height and battery energy over flight time (engaged spans shaded) as a PNG.
+    Plot {
+        /// The tlog file.
+        file: std::path::PathBuf,
+        /// Output PNG.
+        #[arg(short, long, default_value = "flight.png")]
+        out: std::path::PathBuf,
     },
 }
 
@@ -188,6 +197,13 @@ pub fn run(c: Command) -> anyhow::Result<()> {
             } else {
                 print!("{}", format(&s));
             }
+            Ok(())
+        }
+        Command::Plot { file, out } => {
+            let bytes =
+                std::fs::read(&file).with_context(|| format!("cannot read {}", file.display()))?;
+            crate::cli::demo::plot_history(&bytes, &out)?;
+            println!("plot: {}", out.display());
             Ok(())
         }
     }
