@@ -75,7 +75,7 @@ fn the_solver_refuses_settings_out_of_range_naming_the_field() {
         ),
     ] {
         assert_eq!(s.validate().unwrap_err().key, key);
-        let p = dynsoar::optim::problem_from_files(
+        let p = dynsoar::config::problem_from_files(
             &dynsoar::config::aircraft::load_or_default(None).unwrap(),
             &dynsoar::config::environment::load_or_default(None).unwrap(),
             OcpSettings::for_aircraft(&Aircraft::paper()),

@@ -4,7 +4,7 @@
 
 mod common;
 
-use dynsoar::config::{aircraft, environment};
+use dynsoar::config::{aircraft, environment, problem_from_files};
 use dynsoar::optim::transcription::Transcription;
 use dynsoar::optim::*;
 use dynsoar::physics::integrate::integrate_interval_f64;
@@ -141,7 +141,13 @@ fn no_wind_no_sun_gives_the_minimum_power_steady_level_turn() {
     let ac = aircraft::load_or_default(None).unwrap();
     let mut ocp = OcpSettings::for_aircraft(&ac.aircraft());
     ocp.nodes = 30;
-    let p = problem_with_sun(&ac, WindField::new(WindProfile::Calm), &Sun::NONE, 1.0, ocp);
+    let p = problem_with_sun(
+        ac.aircraft(),
+        WindField::new(WindProfile::Calm),
+        &Sun::NONE,
+        1.0,
+        ocp,
+    );
     assert_eq!(p.i1_w, 0.0);
     // The height is a free direction here (no wind): a case that needs `t_f` kept out of
     // the per-block Hessian clipping to converge.

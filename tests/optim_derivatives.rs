@@ -3,7 +3,7 @@
 //! stage Lagrangian.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use dynsoar::config::{aircraft, environment};
+use dynsoar::config::{aircraft, environment, problem_from_files};
 use dynsoar::optim::transcription::{Transcription, NW, STATE_SCALE};
 use dynsoar::optim::*;
 use proptest::prelude::*;

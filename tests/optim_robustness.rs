@@ -7,7 +7,7 @@
 //! `dynsoar bench optimizer --robustness 200` (docs/benchmarks.md).
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use dynsoar::optim::robust;
+use dynsoar::mission::robust;
 use rayon::prelude::*;
 
 #[test]

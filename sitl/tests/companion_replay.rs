@@ -78,7 +78,7 @@ fn plan() -> Plan {
             .unwrap()
             .planner
             .control_rate_weight_w,
-        objective: 0,
+        objective: dynsoar::optim::Objective::AvgPower,
         max_iter: 2000,
         deadline: std::time::Instant::now() + std::time::Duration::from_secs(120),
         with_no_wind: false,
@@ -321,7 +321,7 @@ fn regenerate_warm_cache() {
             + cfg.envelope.plan_clearance_m,
         nodes: cfg.planner.nodes,
         control_rate_weight_w: cfg.planner.control_rate_weight_w,
-        objective: 0,
+        objective: dynsoar::optim::Objective::AvgPower,
         max_iter: cfg.planner.max_iter,
         deadline: std::time::Instant::now() + std::time::Duration::from_secs(600),
         with_no_wind: true,

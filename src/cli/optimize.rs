@@ -2,10 +2,9 @@
 //! 4.1), and `dynsoar bench optimizer`.
 
 use anyhow::{bail, Context};
-use dynsoar::config::{aircraft, environment, solver};
+use dynsoar::config::{aircraft, environment, problem_from_files, solver};
 use dynsoar::optim::{
-    problem_from_files, problem_with_sun, solve_cycle, CycleProblem, CycleSolution, Objective,
-    SqpSettings,
+    problem_with_sun, solve_cycle, CycleProblem, CycleSolution, Objective, SqpSettings,
 };
 use dynsoar::physics::ephemeris::{parse_utc_iso8601, sun_position};
 use dynsoar::physics::integrate::integrate_interval_f64;
@@ -13,15 +12,6 @@ use dynsoar::physics::solar::wing_normal;
 use dynsoar::physics::sun::{paper_sun, Sun};
 use std::path::PathBuf;
 use std::time::Instant;
-
-/// Objective names on the command line.
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum ObjectiveArg {
-    /// Maximise the cycle-average net power `E_sp / t_f`.
-    AvgPower,
-    /// Eq. 32: maximise the cycle energy `E_sp` (within the t_f bounds).
-    CycleEnergy,
-}
 
 /// Arguments of `dynsoar optimize`.
 #[derive(clap::Args, Debug)]
@@ -58,7 +48,7 @@ pub struct Args {
     pub no_ds: bool,
     /// Objective.
     #[arg(long, value_enum)]
-    pub objective: Option<ObjectiveArg>,
+    pub objective: Option<Objective>,
     /// Shooting intervals M.
     #[arg(long)]
     pub nodes: Option<usize>,
@@ -148,10 +138,7 @@ fn build_problem(a: &Args) -> anyhow::Result<(CycleProblem, SqpSettings, Provena
         ocp.control_rate_weight_w = v;
     }
     if let Some(o) = a.objective {
-        ocp.objective = match o {
-            ObjectiveArg::AvgPower => Objective::AvgPower,
-            ObjectiveArg::CycleEnergy => Objective::CycleEnergy,
-        };
+        ocp.objective = o;
     }
     let site = &env.site;
     let lat = a.lat.unwrap_or(site.lat_deg);
@@ -186,7 +173,8 @@ fn build_problem(a: &Args) -> anyhow::Result<(CycleProblem, SqpSettings, Provena
         let sp = sun_position(lat, site.lon_deg, t).context("ephemeris failed")?;
         (Sun::from_ephemeris(&sp), format!("SPA from {}", env.name))
     };
-    let mut problem = problem_with_sun(&ac, env.wind_field(), &sun, site.attenuation, ocp);
+    let mut problem =
+        problem_with_sun(ac.aircraft(), env.wind_field(), &sun, site.attenuation, ocp);
     problem.model.rho_kg_m3 = env.air.rho_kg_m3;
     problem.model.g_mps2 = env.air.g_mps2;
     if a.no_ds {
@@ -765,13 +753,13 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
 
 fn robustness(n: usize, nodes: usize, smooth_w: f64) -> anyhow::Result<()> {
     use rayon::prelude::*;
-    let grid = dynsoar::optim::robust::grid(n);
+    let grid = dynsoar::mission::robust::grid(n);
     let bar = indicatif::ProgressBar::new(n as u64);
     let t0 = Instant::now();
-    let res: Vec<dynsoar::optim::robust::Outcome> = grid
+    let res: Vec<dynsoar::mission::robust::Outcome> = grid
         .par_iter()
         .map(|&(hour, vr, pexp, hmin, i1)| {
-            let r = dynsoar::optim::robust::case(hour, vr, pexp, hmin, i1, nodes, smooth_w);
+            let r = dynsoar::mission::robust::case(hour, vr, pexp, hmin, i1, nodes, smooth_w);
             bar.inc(1);
             r
         })
@@ -804,8 +792,9 @@ fn robustness(n: usize, nodes: usize, smooth_w: f64) -> anyhow::Result<()> {
         let list: Vec<String> = first_fail.iter().map(|(k, v)| format!("{v} {k}")).collect();
         println!("  the default start alone ended: {}", list.join(", "));
     }
-    let conv: Vec<&dynsoar::optim::robust::Outcome> = res.iter().filter(|r| r.converged).collect();
-    let mean = |f: &dyn Fn(&dynsoar::optim::robust::Outcome) -> f64| {
+    let conv: Vec<&dynsoar::mission::robust::Outcome> =
+        res.iter().filter(|r| r.converged).collect();
+    let mean = |f: &dyn Fn(&dynsoar::mission::robust::Outcome) -> f64| {
         conv.iter().map(|r| f(r)).sum::<f64>() / conv.len().max(1) as f64
     };
     println!(

@@ -126,8 +126,9 @@ pub struct PlannerFile {
     pub deadline_s: f64,
     /// SQP iteration limit. Range 1-10000.
     pub max_iter: usize,
-    /// `DS_OBJ`: 0 = average power `E_sp / t_f`, 1 = cycle energy `E_sp` (eq. 32).
-    pub objective: u8,
+    /// `DS_OBJ`: `avg_power` (`E_sp / t_f`, code 0) or `cycle_energy` (`E_sp`, eq. 32,
+    /// code 1).
+    pub objective: crate::optim::Objective,
     /// `DS_RP_CYC`: re-plan at least every this many cycles. Range 1-1000.
     pub replan_cycles: f64,
     /// `DS_RP_VR`: re-plan when `V_R` moved by this much, m/s. Range 0.01-20.
@@ -341,7 +342,6 @@ impl CompanionFile {
         c.range("planner.nodes", p.nodes as f64, 10.0, 400.0, "")?;
         c.range("planner.deadline_s", p.deadline_s, 0.1, 600.0, " s")?;
         c.range("planner.max_iter", p.max_iter as f64, 1.0, 10000.0, "")?;
-        c.range("planner.objective", p.objective as f64, 0.0, 1.0, "")?;
         c.range("planner.replan_cycles", p.replan_cycles, 1.0, 1000.0, "")?;
         c.range(
             "planner.replan_v_ref_mps",

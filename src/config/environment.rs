@@ -1,7 +1,10 @@
 //! `params/environment/*.toml`: wind field, air and site/time (Table 2, section 2.1).
 
+use super::aircraft::AircraftFile;
 use super::{read_toml, Checker, ConfigError};
+use crate::optim::{problem_with_sun, CycleProblem, OcpSettings};
 use crate::physics::constants::{G_MPS2, RHO_SEA_LEVEL_KG_M3};
+use crate::physics::sun::{paper_sun, Sun};
 use crate::physics::wind::{WindField, WindProfile};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -229,4 +232,27 @@ pub fn load_or_default(path: Option<&Path>) -> Result<EnvironmentFile, ConfigErr
             PAPER_DUSK_TOML,
         ),
     }
+}
+
+/// The cycle problem of an aircraft file in an environment file (wind + air + site; the
+/// paper's sun model from day and solar time, or SPA when `site.utc` is set) with settings
+/// `ocp`. The sun is rotated into the wind-aligned frame and `I_1` (eq. 22) includes the
+/// site's attenuation.
+pub fn problem_from_files(
+    ac: &AircraftFile,
+    env: &EnvironmentFile,
+    ocp: OcpSettings,
+) -> CycleProblem {
+    let s = &env.site;
+    let sun = s
+        .utc
+        .as_deref()
+        .and_then(crate::physics::ephemeris::parse_utc_iso8601)
+        .and_then(|t| crate::physics::ephemeris::sun_position(s.lat_deg, s.lon_deg, t))
+        .map(|p| Sun::from_ephemeris(&p))
+        .unwrap_or_else(|| paper_sun(s.lat_deg, s.day, s.solar_time_h));
+    let mut p = problem_with_sun(ac.aircraft(), env.wind_field(), &sun, s.attenuation, ocp);
+    p.model.rho_kg_m3 = env.air.rho_kg_m3;
+    p.model.g_mps2 = env.air.g_mps2;
+    p
 }

@@ -15,6 +15,8 @@ pub mod environment;
 pub mod scenario;
 pub mod solver;
 
+pub use environment::problem_from_files;
+
 use serde::de::DeserializeOwned;
 use std::path::{Path, PathBuf};
 
@@ -168,7 +170,8 @@ impl<'a> Checker<'a> {
 }
 
 /// Kinds of parameter file.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum FileKind {
     /// `params/aircraft/*.toml`.
     Aircraft,

@@ -24,16 +24,6 @@ pub struct SolverFile {
     pub sqp: SqpFile,
 }
 
-/// Objective names.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum ObjectiveName {
-    /// `E_sp / t_f`.
-    AvgPower,
-    /// Eq. 32 `E_sp`.
-    CycleEnergy,
-}
-
 /// `[ocp]`: the optimal control problem (section 4.1).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -48,8 +38,8 @@ pub struct OcpFile {
     pub tf_min_s: Option<f64>,
     /// Upper bound of the cycle time, s. Range 0.5-600.
     pub tf_max_s: Option<f64>,
-    /// `avg-power` or `cycle-energy`.
-    pub objective: Option<ObjectiveName>,
+    /// `avg_power` or `cycle_energy` (eq. 32); `avg-power`, `cycle-energy` too.
+    pub objective: Option<Objective>,
     /// Drop the monotonic-heading constraint.
     pub free_heading: Option<bool>,
     /// `T_max`, N (default: aircraft). Range 0-1000.
@@ -165,10 +155,7 @@ impl SolverFile {
             s.tf_max_s = v;
         }
         if let Some(v) = o.objective {
-            s.objective = match v {
-                ObjectiveName::AvgPower => Objective::AvgPower,
-                ObjectiveName::CycleEnergy => Objective::CycleEnergy,
-            };
+            s.objective = v;
         }
         if let Some(v) = o.free_heading {
             s.free_heading = v;

@@ -3,10 +3,10 @@
 //! no-DS variant is [`crate::optim::CycleProblem::without_wind`] (same aircraft, same sun).
 
 use crate::mission::cycle::{
-    CycleConditions, CycleSolver, CycleSummary, MissionError, ObjectiveChoice, Scenario, TrajPoint,
+    CycleConditions, CycleSolver, CycleSummary, MissionError, Scenario, TrajPoint,
 };
 use crate::optim::{
-    problem_with_sun, solve_cycle, CycleProblem, CycleSolution, Objective, OcpSettings, SqpSettings,
+    problem_with_sun, solve_cycle, CycleProblem, CycleSolution, OcpSettings, SqpSettings,
 };
 
 /// The optimiser behind the mission commands.
@@ -43,10 +43,7 @@ impl OptimSolver {
             ocp.nodes = v;
         }
         ocp.free_heading = s.free_heading;
-        ocp.objective = match s.objective {
-            ObjectiveChoice::AvgPower => Objective::AvgPower,
-            ObjectiveChoice::CycleEnergy => Objective::CycleEnergy,
-        };
+        ocp.objective = s.objective;
         if ocp.tf_min_s > ocp.tf_max_s {
             return Err(MissionError::Invalid(format!(
                 "t_f bounds {} > {} s",
@@ -73,7 +70,7 @@ impl OptimSolver {
     pub fn problem(&self, when: &CycleConditions) -> CycleProblem {
         // The sun of `when` is already attenuated.
         let mut p = problem_with_sun(
-            &self.scenario.aircraft,
+            self.scenario.aircraft.aircraft(),
             self.scenario.env.wind_field(),
             &when.sun,
             1.0,

@@ -5,20 +5,10 @@
 
 use crate::config::aircraft::AircraftFile;
 use crate::config::environment::EnvironmentFile;
+use crate::optim::Objective;
 use crate::physics::energy::EnergyTotals;
 use crate::physics::sun::Sun;
 use serde::{Deserialize, Serialize};
-
-/// Which objective the cycle optimiser maximises (docs/paper-notes.md: eq. 32 needs `t_f` bounds).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum, Default)]
-#[serde(rename_all = "snake_case")]
-pub enum ObjectiveChoice {
-    /// Cycle-average net power `E_sp / t_f` (default; the meaningful one for a mission).
-    #[default]
-    AvgPower,
-    /// Eq. 32: the energy `E_sp` of one cycle.
-    CycleEnergy,
-}
 
 /// Optimiser settings a mission run passes through (all optional: `None` = optimiser default).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
@@ -38,7 +28,7 @@ pub struct SolveSettings {
     /// Number of nodes `M`.
     pub nodes: Option<usize>,
     /// Objective.
-    pub objective: ObjectiveChoice,
+    pub objective: Objective,
     /// SQP iteration limit.
     pub max_iter: Option<usize>,
     /// Wall-clock limit per cycle solve, s.

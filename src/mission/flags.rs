@@ -1,7 +1,8 @@
 //! The optimiser flags shared by every mission command (`#[command(flatten)]`).
 
 use crate::config::{aircraft, environment};
-use crate::mission::cycle::{ObjectiveChoice, Scenario, SolveSettings};
+use crate::mission::cycle::{Scenario, SolveSettings};
+use crate::optim::Objective;
 use std::path::PathBuf;
 
 /// Optimiser, parameter-file and output flags common to `attitude-map`, `day`, `mission`,
@@ -31,8 +32,8 @@ pub struct OptimFlags {
     #[arg(long, value_name = "M")]
     pub nodes: Option<usize>,
     /// Objective of each cycle.
-    #[arg(long, value_enum, default_value_t = ObjectiveChoice::AvgPower)]
-    pub objective: ObjectiveChoice,
+    #[arg(long, value_enum, default_value_t = Objective::AvgPower)]
+    pub objective: Objective,
     /// SQP iteration limit per cycle (optimiser default when omitted).
     #[arg(long, value_name = "N")]
     pub max_iter: Option<usize>,

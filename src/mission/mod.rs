@@ -10,15 +10,19 @@
 //! | [`adapter`] | [`cycle::CycleSolver`] over [`crate::optim::solve_cycle`] |
 //! | [`sweep`] | the day sweep, warm-started from the neighbouring time |
 //! | [`study`] | Tables 3-6: the cases, the paper's numbers, the parallel run |
-//! | [`flags`] | the optimiser flags every mission command takes |
-//! | [`plot`] | PNG figures (plotters) |
+//! | [`robust`] | the robustness grid of single-start solves over conditions |
+//! | `flags` | the optimiser flags every mission command takes (feature `cli`) |
+//! | `plot` | PNG figures (plotters; feature `cli`) |
 
 pub mod adapter;
 pub mod attitude;
 pub mod budget;
 pub mod cycle;
+#[cfg(feature = "cli")]
 pub mod flags;
+#[cfg(feature = "cli")]
 pub mod plot;
+pub mod robust;
 pub mod study;
 pub mod sweep;
 

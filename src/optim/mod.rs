@@ -35,28 +35,62 @@
 pub mod export;
 pub mod guess;
 pub mod quality;
-pub mod robust;
 pub mod search;
 pub mod sqp;
 pub mod transcription;
 
-use crate::config::aircraft::AircraftFile;
-use crate::config::environment::EnvironmentFile;
 use crate::physics::dynamics::{Aircraft, Control, FlightModel, State};
 use crate::physics::energy::EnergyTotals;
 use crate::physics::integrate::integrate_interval_f64;
-use crate::physics::sun::{paper_sun, Sun};
+use crate::physics::sun::Sun;
 use crate::physics::wind::{WindField, WindProfile};
 use std::time::Instant;
 
-/// Objective of the cycle optimisation.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+/// Objective of the cycle optimisation: the one type the solver file (`objective =
+/// "avg_power"`; `"avg-power"` is accepted too), the command line (`--objective avg-power`),
+/// the mission settings and the companion (`DS_OBJ`, [`Objective::from_code`]) share.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
+#[serde(rename_all = "snake_case")]
 pub enum Objective {
     /// Maximise the cycle-average net power `E_sp / t_f` (default: what a mission needs).
     #[default]
+    #[serde(alias = "avg-power")]
+    #[cfg_attr(feature = "cli", value(alias = "avg_power"))]
     AvgPower,
     /// Eq. 32: maximise the cycle energy `E_sp` (needs the `t_f` bounds, docs/paper-notes.md).
+    #[serde(alias = "cycle-energy")]
+    #[cfg_attr(feature = "cli", value(alias = "cycle_energy"))]
     CycleEnergy,
+}
+
+impl Objective {
+    /// The numeric code of a parameter (`DS_OBJ`): 0 average power, 1 cycle energy.
+    pub fn code(self) -> u8 {
+        match self {
+            Objective::AvgPower => 0,
+            Objective::CycleEnergy => 1,
+        }
+    }
+
+    /// The objective of a numeric code, `None` for any other value.
+    pub fn from_code(code: f64) -> Option<Objective> {
+        if code == 0.0 {
+            Some(Objective::AvgPower)
+        } else if code == 1.0 {
+            Some(Objective::CycleEnergy)
+        } else {
+            None
+        }
+    }
+
+    /// Short name, as the files and JSON outputs spell it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Objective::AvgPower => "avg_power",
+            Objective::CycleEnergy => "cycle_energy",
+        }
+    }
 }
 
 /// The optimal control problem's settings (paper section 4.1, Table 2).
@@ -717,38 +751,16 @@ fn finish(tr: &transcription::Transcription, r: &sqp::SqpResult, label: &str) ->
     }
 }
 
-/// From an aircraft file, an environment file (wind + site; paper sun model from day/solar
-/// time, or SPA if `site.utc` is set) and settings. The sun is rotated into the wind-aligned
-/// frame and `I_1` (eq. 22) includes the site's attenuation.
-pub fn problem_from_files(
-    ac: &AircraftFile,
-    env: &EnvironmentFile,
-    ocp: OcpSettings,
-) -> CycleProblem {
-    let s = &env.site;
-    let sun = s
-        .utc
-        .as_deref()
-        .and_then(crate::physics::ephemeris::parse_utc_iso8601)
-        .and_then(|t| crate::physics::ephemeris::sun_position(s.lat_deg, s.lon_deg, t))
-        .map(|p| Sun::from_ephemeris(&p))
-        .unwrap_or_else(|| paper_sun(s.lat_deg, s.day, s.solar_time_h));
-    let mut p = problem_with_sun(ac, env.wind_field(), &sun, s.attenuation, ocp);
-    p.model.rho_kg_m3 = env.air.rho_kg_m3;
-    p.model.g_mps2 = env.air.g_mps2;
-    p
-}
-
-/// Same with an explicit sun (ENU) instead of the file's site; `attenuation` scales the
-/// irradiance (1 = top of atmosphere as eq. 2).
+/// The cycle problem of an aircraft in a wind field under a sun (ENU); `attenuation` scales
+/// the irradiance (1 = top of atmosphere as eq. 2). Sea-level air and standard gravity
+/// ([`FlightModel::new`]); `config::problem_from_files` builds it from parameter files.
 pub fn problem_with_sun(
-    ac: &AircraftFile,
+    aircraft: Aircraft,
     wind: WindField,
     sun: &Sun,
     attenuation: f64,
     ocp: OcpSettings,
 ) -> CycleProblem {
-    let aircraft = ac.aircraft();
     let sun = sun.attenuated(attenuation);
     let dir = sun.dir_wind_frame(wind.from_rad);
     let i1 = if dir[2] > 0.0 {

@@ -205,7 +205,7 @@ impl Condition {
             SettingsKind::Companion => companion_ocp(ac, comp),
         };
         let sun = paper_sun(self.lat_deg, self.day, self.solar_time_h);
-        problem_with_sun(ac, self.wind(), &sun, 1.0, ocp)
+        problem_with_sun(ac.aircraft(), self.wind(), &sun, 1.0, ocp)
     }
 }
 

@@ -1268,16 +1268,23 @@ pub fn solve(
 mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
-    use crate::config::{aircraft, environment};
-    use crate::optim::{guess, problem_from_files, CycleProblem, OcpSettings};
+    use crate::optim::{guess, problem_with_sun, CycleProblem, OcpSettings};
+    use crate::physics::dynamics::Aircraft;
+    use crate::physics::sun::paper_sun;
+    use crate::physics::wind::{WindField, WindProfile};
 
-    /// The shipped dusk case with `nodes` intervals.
+    /// The paper's dusk case (day 180, 18:00 solar time, 45 deg N, `V_R = 8 m/s`, `p = 0.25`,
+    /// `H_R = 20 m`) for the paper glider, with `nodes` intervals.
     fn dusk(nodes: usize) -> CycleProblem {
-        let ac = aircraft::load_or_default(None).unwrap();
-        let env = environment::load_or_default(None).unwrap();
-        let mut ocp = OcpSettings::for_aircraft(&ac.aircraft());
+        let ac = Aircraft::paper();
+        let mut ocp = OcpSettings::for_aircraft(&ac);
         ocp.nodes = nodes;
-        problem_from_files(&ac, &env, ocp)
+        let wind = WindField::new(WindProfile::PowerLaw {
+            v_ref_mps: 8.0,
+            h_ref_m: 20.0,
+            exponent: 0.25,
+        });
+        problem_with_sun(ac, wind, &paper_sun(45.0, 180.0, 18.0), 1.0, ocp)
     }
 
     /// The default circle start with a deterministic perturbation, so that gamma, mu and the

@@ -890,7 +890,8 @@ impl Companion {
             h_clearance_m: self.params.floor_m() + env.plan_clearance_m,
             nodes: p.nodes,
             control_rate_weight_w: p.control_rate_weight_w,
-            objective: self.params.get(Param::Obj) as u8,
+            objective: crate::optim::Objective::from_code(self.params.get(Param::Obj))
+                .unwrap_or_default(),
             max_iter: p.max_iter,
             deadline: now + Duration::from_secs_f64(p.deadline_s),
             with_no_wind,

@@ -246,7 +246,7 @@ impl Params {
             e.h_margin_m,
             e.wind_min_mps,
             e.min_gain_w,
-            p.objective as f64,
+            f64::from(p.objective.code()),
             p.replan_cycles,
             p.replan_v_ref_mps,
             p.replan_exponent,

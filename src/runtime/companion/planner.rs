@@ -29,8 +29,8 @@ pub struct PlanRequest {
     pub nodes: usize,
     /// Control-smoothness penalty weight, W (`OcpSettings::control_rate_weight_w`).
     pub control_rate_weight_w: f64,
-    /// 0 average power, 1 cycle energy.
-    pub objective: u8,
+    /// Objective of the cycle (`DS_OBJ`).
+    pub objective: Objective,
     /// SQP iteration limit.
     pub max_iter: usize,
     /// Wall-clock deadline.
@@ -191,12 +191,14 @@ pub fn problem(req: &PlanRequest) -> CycleProblem {
     ocp.nodes = req.nodes;
     ocp.h_min_m = req.h_clearance_m;
     ocp.control_rate_weight_w = req.control_rate_weight_w;
-    ocp.objective = if req.objective == 1 {
-        Objective::CycleEnergy
-    } else {
-        Objective::AvgPower
-    };
-    problem_with_sun(&req.aircraft, req.wind, &req.sun, req.attenuation, ocp)
+    ocp.objective = req.objective;
+    problem_with_sun(
+        req.aircraft.aircraft(),
+        req.wind,
+        &req.sun,
+        req.attenuation,
+        ocp,
+    )
 }
 
 fn to_plan(sol: &CycleSolution, req: &PlanRequest, prob: &CycleProblem) -> Plan {
@@ -297,7 +299,7 @@ mod tests {
             h_clearance_m: 2.5,
             nodes: 30,
             control_rate_weight_w: 10.0,
-            objective: 0,
+            objective: Objective::AvgPower,
             max_iter: 200,
             deadline: Instant::now() + std::time::Duration::from_secs_f64(deadline_s),
             with_no_wind: true,

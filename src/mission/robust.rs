@@ -2,8 +2,8 @@
 //! both solar readings (Table 1's 0.16 and the text's 0.64), each solved from the default
 //! initial guess (single start, one thread).
 
-use super::{problem_with_sun, solve_cycle, OcpSettings, SolveStatus, SqpSettings};
 use crate::config::aircraft;
+use crate::optim::{problem_with_sun, solve_cycle, OcpSettings, SolveStatus, SqpSettings};
 use crate::physics::sun::paper_sun;
 use crate::physics::wind::{WindField, WindProfile};
 
@@ -91,7 +91,7 @@ pub fn case(
         exponent: pexp,
     });
     let sun = paper_sun(45.0, 180.0, hour);
-    let p = problem_with_sun(&ac, wind, &sun, 1.0, ocp);
+    let p = problem_with_sun(ac.aircraft(), wind, &sun, 1.0, ocp);
     let sqp = SqpSettings {
         multistart: false,
         threads: 1,
