@@ -10,7 +10,12 @@
 //! panic". `DYNSOAR_FUZZ_CASES` raises the count (the default keeps the test at a few
 //! seconds in release; `docs/robustness.md` gives the figures of a 10^6-case run).
 
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::field_reassign_with_default
+)]
 
 use dynsoar::runtime::mav::{self, FrameResult, Msg};
 use mavlink::dialects::ardupilotmega as apm;

@@ -1,6 +1,11 @@
 //! The cycle optimiser: re-integration, energy bookkeeping, the
 //! no-wind/no-sun steady turn, DS better than no DS, independent KKT check, and the CLI.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::needless_range_loop
+)]
 
 mod common;
 

@@ -1,7 +1,12 @@
 //! Exact (dual-number) derivatives of the shooting intervals against central differences on
 //! random points (property test): the Jacobian of (end state, objective) and the Hessian of the
 //! stage Lagrangian.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::needless_range_loop
+)]
 
 use dynsoar::config::{aircraft, environment, problem_from_files};
 use dynsoar::optim::transcription::{Transcription, NW, STATE_SCALE};

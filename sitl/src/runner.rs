@@ -58,7 +58,7 @@ impl Pacer {
 
     /// Sleep until simulated time `t_s` is due.
     pub fn pace(&mut self, t_s: f64) {
-        if !(self.speedup > 0.0) {
+        if self.speedup.is_nan() || self.speedup <= 0.0 {
             return;
         }
         let due = Duration::from_secs_f64(t_s / self.speedup) + self.slipped;
@@ -297,8 +297,7 @@ fn engaged_spans(obs: &[crate::vehicle::Observed], end_t_s: f64) -> Vec<(f64, f6
 
 fn last_value(obs: &[crate::vehicle::Observed], name: &str, until_s: f64) -> Option<f64> {
     obs.iter()
-        .filter(|o| o.name == name && o.t_s <= until_s + 1e-9)
-        .next_back()
+        .rfind(|o| o.name == name && o.t_s <= until_s + 1e-9)
         .map(|o| o.value)
         .filter(|v| v.is_finite())
 }

@@ -182,7 +182,7 @@ fn fly(
     let mut first: Option<([f64; 2], f64, f64)> = None;
     while s.plant.t_s < 400.0 {
         let t = s.plant.t_s;
-        if steps % 4 == 0 {
+        if steps.is_multiple_of(4) {
             let x = s.plant.state;
             let m = Measured {
                 airspeed_mps: x.v_mps,

@@ -474,6 +474,7 @@ fn plot(path: &std::path::Path, p: &CycleProblem, s: &CycleSolution) -> anyhow::
             .draw_series(LineSeries::new(pts.clone(), BLUE.stroke_width(3)))
             .map_err(|e| err(&e))?
             .label("path");
+        #[allow(clippy::type_complexity)]
         let proj = |f: &dyn Fn(&(f64, f64, f64)) -> (f64, f64, f64)| -> Vec<(f64, f64, f64)> {
             pts.iter().map(f).collect()
         };
@@ -545,6 +546,7 @@ fn plot(path: &std::path::Path, p: &CycleProblem, s: &CycleSolution) -> anyhow::
             .x_desc("t (s)")
             .draw()
             .map_err(|e| err(&e))?;
+        #[allow(clippy::type_complexity)]
         let series: [(&str, RGBColor, Box<dyn Fn(&dynsoar::State<f64>) -> f64>); 4] = [
             ("V (m/s)", BLUE, Box::new(|x| x.v_mps)),
             (
@@ -589,6 +591,7 @@ fn plot(path: &std::path::Path, p: &CycleProblem, s: &CycleSolution) -> anyhow::
             .x_desc("t (s)")
             .draw()
             .map_err(|e| err(&e))?;
+        #[allow(clippy::type_complexity)]
         let series: [(&str, RGBColor, Box<dyn Fn(&dynsoar::Control<f64>) -> f64>); 3] = [
             (
                 "mu (deg/10)",
@@ -641,6 +644,7 @@ fn plot(path: &std::path::Path, p: &CycleProblem, s: &CycleSolution) -> anyhow::
             .x_desc("t (s)")
             .draw()
             .map_err(|e| err(&e))?;
+        #[allow(clippy::type_complexity)]
         let series: [(&str, RGBColor, fn(&[f64; 4]) -> f64); 5] = [
             ("E_sun", RGBColor(230, 160, 0), |a| a[0]),
             ("E_T", BLACK, |a| a[1]),

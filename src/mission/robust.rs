@@ -139,6 +139,7 @@ mod tests {
         keys.sort();
         keys.dedup();
         assert_eq!(keys.len(), 200);
+        #[allow(clippy::type_complexity)]
         let count =
             |f: &dyn Fn(&(f64, f64, f64, f64, bool)) -> bool| g.iter().filter(|c| f(c)).count();
         for h in [6.0, 9.0, 12.0, 15.0, 18.0, 20.0, 0.0] {

@@ -319,9 +319,7 @@ fn qp_a_b(tr: &Transcription, lay: &QpLayout, z: &[f64], pt: &Point) -> (Vec<f64
         a.push(1.0);
         a.push(-1.0);
     }
-    for _ in 0..3 {
-        a.push(1.0);
-    }
+    a.extend(std::iter::repeat_n(1.0, 3));
     let s = tr.turn_sign;
     if tr.monotone() {
         for _ in 0..m {
@@ -359,12 +357,8 @@ fn qp_a_b(tr: &Transcription, lay: &QpLayout, z: &[f64], pt: &Point) -> (Vec<f64
             a.push(sc(iu, sigma * dmu));
         }
     }
-    for _ in &lay.bound_up {
-        a.push(1.0);
-    }
-    for _ in &lay.bound_lo {
-        a.push(-1.0);
-    }
+    a.extend(std::iter::repeat_n(1.0, lay.bound_up.len()));
+    a.extend(std::iter::repeat_n(-1.0, lay.bound_lo.len()));
     // The layout pushes the clearance pairs as (h_k,+), (h_k,-), (h_k1,+), (h_k1,-) and the
     // loop above emits (+, -) twice, matching it.
     (a, qp_b(tr, lay, z, &pt.c, &pt.g))
@@ -715,16 +709,20 @@ fn solve_elastic(
     let a2 = CscMatrix::new_from_triplets(m + ns, n + ns, ii, jj, vv);
     let mut colptr = p.colptr.clone();
     let last = colptr[n];
-    colptr.extend(std::iter::repeat(last).take(ns));
+    colptr.extend(std::iter::repeat_n(last, ns));
     let p2 = CscMatrix::new(n + ns, n + ns, colptr, p.rowval.clone(), p.nzval.clone());
     let mut q2 = q.to_vec();
-    q2.extend(std::iter::repeat(nu_e).take(ns));
+    q2.extend(std::iter::repeat_n(nu_e, ns));
     let mut b2 = b.to_vec();
-    b2.extend(std::iter::repeat(0.0).take(ns));
+    b2.extend(std::iter::repeat_n(0.0, ns));
     let cones = vec![ZeroConeT(ne), NonnegativeConeT(m - ne + ns)];
     let (st, x, z, its) = solve_qp(&p2, &q2, &a2, &b2, &cones, deadline)?;
     Ok((st, x[..n].to_vec(), z[..m].to_vec(), its))
 }
+
+/// The last accepted step for the self-scaling: the step `s` (scaled), the QP duals it was
+/// taken with, the Lagrangian's gradient at its start with those duals, and `s^T B s`.
+type Secant = (Vec<f64>, Vec<f64>, Vec<f64>, f64);
 
 /// Largest dual scaling of the KKT test (see the module doc).
 const S_D_MAX: f64 = 10.0;
@@ -792,7 +790,7 @@ pub fn solve(
     let mut prev_full = false;
     let mut soc_qps = 0usize;
     let mut was_feas_first = false;
-    let mut secant: Option<(Vec<f64>, Vec<f64>, Vec<f64>, f64)> = None;
+    let mut secant: Option<Secant> = None;
     let rate_entries = if tr.rate_coefs().iter().any(|v| *v > 0.0) {
         9 * tr.m
     } else {

@@ -424,7 +424,7 @@ impl<'a> Transcription<'a> {
     pub fn rate_coefs(&self) -> [f64; 3] {
         let o = &self.problem.ocp;
         let w = o.control_rate_weight_w;
-        if !(w > 0.0) {
+        if w.is_nan() || w <= 0.0 {
             return [0.0; 3];
         }
         let a = &self.problem.model.aircraft;
