@@ -154,7 +154,7 @@ pub fn run(c: Command) -> anyhow::Result<()> {
 fn selected(sel: &Selection) -> Vec<Condition> {
     let mut cs: Vec<Condition> = conditions()
         .into_iter()
-        .filter(|c| sel.group.as_deref().map_or(true, |g| c.group == g))
+        .filter(|c| sel.group.as_deref().is_none_or(|g| c.group == g))
         .collect();
     if let Some(n) = sel.limit {
         cs.truncate(n);

@@ -262,7 +262,7 @@ impl CycleRecord {
     /// are inconsistent or a value is not finite).
     pub fn to_solution(&self) -> Option<CycleSolution> {
         let m = self.controls.len();
-        if m < 2 || self.states.len() != m + 1 || !(self.tf_s > 0.0) {
+        if m < 2 || self.states.len() != m + 1 || (self.tf_s.is_nan() || self.tf_s <= 0.0) {
             return None;
         }
         let finite = self.states.iter().flatten().all(|v| v.is_finite())

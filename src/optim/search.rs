@@ -111,7 +111,7 @@ pub fn reintegrate(problem: &CycleProblem, sol: &CycleSolution, substeps: usize)
         reported_w: sol.avg_net_power_w,
         max_defect: f64::INFINITY,
     };
-    if m == 0 || sol.states.len() != m + 1 || !(sol.tf_s > 0.0) {
+    if m == 0 || sol.states.len() != m + 1 || (sol.tf_s.is_nan() || sol.tf_s <= 0.0) {
         return bad;
     }
     let dt = sol.tf_s / m as f64;
@@ -386,7 +386,7 @@ pub fn search_cycle(
         let better = out
             .best
             .as_ref()
-            .map_or(true, |b| sol.avg_net_power_w > b.avg_net_power_w);
+            .is_none_or(|b| sol.avg_net_power_w > b.avg_net_power_w);
         if valid && better {
             out.best = Some(sol);
             out.best_label = label;
@@ -459,7 +459,7 @@ pub fn continuation(
                     if chk.agrees(set)
                         && mine
                             .as_ref()
-                            .map_or(true, |b| sol.avg_net_power_w > margin(b))
+                            .is_none_or(|b| sol.avg_net_power_w > margin(b))
                     {
                         mine = Some(sol);
                         changed = true;
