@@ -205,7 +205,7 @@ impl Condition {
             SettingsKind::Companion => companion_ocp(ac, comp),
         };
         let sun = paper_sun(self.lat_deg, self.day, self.solar_time_h);
-        problem_with_sun(ac, self.wind(), &sun, 1.0, ocp)
+        problem_with_sun(ac.aircraft(), self.wind(), &sun, 1.0, ocp)
     }
 }
 
@@ -262,7 +262,7 @@ impl CycleRecord {
     /// are inconsistent or a value is not finite).
     pub fn to_solution(&self) -> Option<CycleSolution> {
         let m = self.controls.len();
-        if m < 2 || self.states.len() != m + 1 || !(self.tf_s > 0.0) {
+        if m < 2 || self.states.len() != m + 1 || (self.tf_s.is_nan() || self.tf_s <= 0.0) {
             return None;
         }
         let finite = self.states.iter().flatten().all(|v| v.is_finite())
