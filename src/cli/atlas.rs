@@ -135,7 +135,7 @@ fn problem_of(s: AtlasSettings, ac: &aircraft::AircraftFile, c: &Condition) -> C
     });
     wind.from_rad = c.wind_from_deg.to_radians();
     problem_with_sun(
-        ac,
+        ac.aircraft(),
         wind,
         &paper_sun(45.0, 180.0, c.hour),
         1.0,

@@ -905,7 +905,7 @@ pub fn bench_latency(a: LatencyArgs) -> anyhow::Result<()> {
             h_clearance_m: 2.5,
             nodes: 40,
             control_rate_weight_w: 10.0,
-            objective: 0,
+            objective: Objective::AvgPower,
             max_iter: 2000,
             deadline: Instant::now() + std::time::Duration::from_secs(240),
             with_no_wind: false,
@@ -954,7 +954,13 @@ pub fn bench_latency(a: LatencyArgs) -> anyhow::Result<()> {
     let mut opt = Vec::new();
     for &h in &a.hours {
         let ocp = sf.ocp_settings(&ac.aircraft());
-        let mut p = problem_with_sun(&ac, env.wind_field(), &paper_sun(45.0, 180.0, h), 1.0, ocp);
+        let mut p = problem_with_sun(
+            ac.aircraft(),
+            env.wind_field(),
+            &paper_sun(45.0, 180.0, h),
+            1.0,
+            ocp,
+        );
         p.model.rho_kg_m3 = env.air.rho_kg_m3;
         p.model.g_mps2 = env.air.g_mps2;
         let s = solve_cycle(&p, &sf.sqp_settings(), None)?;

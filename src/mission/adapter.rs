@@ -6,7 +6,7 @@ use crate::mission::cycle::{
     CycleConditions, CycleSolver, CycleSummary, MissionError, Scenario, TrajPoint,
 };
 use crate::optim::{
-    problem_with_sun, solve_cycle, CycleProblem, CycleSolution, OcpSettings, SqpSettings,
+    problem_with_sun, solve_cycle, CycleProblem, CycleSolution, Objective, OcpSettings, SqpSettings,
 };
 
 /// The optimiser behind the mission commands.

@@ -401,7 +401,7 @@ pub fn fit(samples: &[Sample], s: &FitSettings) -> Result<Fit, IdentError> {
     }
     let thr_d: Vec<f64> = d.iter().map(|x| x.throttle).collect();
     let span = percentile(&thr_d, 0.95) - percentile(&thr_d, 0.05);
-    if !(span >= s.min_throttle_span) {
+    if span.is_nan() || span < s.min_throttle_span {
         return Err(IdentError::Missing(format!(
             "throttle variation: the throttle spans {:.0} % (5th to 95th percentile), the fit \
              needs throttle steps or glides spanning at least {:.0} % to separate thrust from \
@@ -475,9 +475,9 @@ pub fn fit(samples: &[Sample], s: &FitSettings) -> Result<Fit, IdentError> {
         ("thrust per throttle", fit.thrust_per_throttle_n),
         ("lift slope", fit.lift_slope_per_rad),
     ] {
-        if !(e.value > 0.0) {
+        if e.value.is_nan() || e.value <= 0.0 {
             bad.push(format!("{name} = {:.4} is not positive", e.value));
-        } else if !(e.rel_se() <= s.max_rel_se) {
+        } else if e.rel_se().is_nan() || e.rel_se() > s.max_rel_se {
             bad.push(format!(
                 "{name} = {:.4} +- {:.4} ({:.0} % > {:.0} %)",
                 e.value,

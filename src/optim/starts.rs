@@ -456,7 +456,7 @@ mod tests {
         let ac = aircraft::from_str("aircraft", aircraft::PAPER_GLIDER_TOML).unwrap();
         let ocp = OcpSettings::for_aircraft(&ac.aircraft());
         problem_with_sun(
-            &ac,
+            ac.aircraft(),
             WindField::new(WindProfile::PAPER),
             &paper_sun(45.0, 180.0, 18.0),
             1.0,

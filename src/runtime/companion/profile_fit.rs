@@ -730,7 +730,7 @@ impl WindEstimator {
 
 #[cfg(test)]
 mod tests {
-    #![allow(clippy::unwrap_used)]
+    #![allow(clippy::unwrap_used, clippy::panic)]
     use super::*;
 
     fn set() -> WindEstimatorSettings {

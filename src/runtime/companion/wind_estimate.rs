@@ -513,7 +513,7 @@ mod tests {
         assert!((s - 26f64.sqrt()).abs() < 1e-6);
         // FROM: the air moves to the south (and a little east), so it comes from the north
         // (a little west).
-        assert!(from > 6.0 || from < 0.3, "{from}");
+        assert!(!(0.3..=6.0).contains(&from), "{from}");
     }
 
     #[test]
