@@ -205,6 +205,18 @@ pub fn start_sitl(
     port: u16,
     tlog: Option<&Path>,
 ) -> anyhow::Result<Child> {
+    start_sitl_with(scenario, speedup, port, tlog, None)
+}
+
+/// [`start_sitl`] with fault injection on the companion's endpoint (endpoint 0; the
+/// `dynsoar-sitl --fault` syntax without the index, e.g. `loss=0.2,duplicate=0.05`).
+pub fn start_sitl_with(
+    scenario: &Path,
+    speedup: f64,
+    port: u16,
+    tlog: Option<&Path>,
+    fault: Option<&str>,
+) -> anyhow::Result<Child> {
     let bin = sitl_binary()?;
     let gcs = free_udp_port()?;
     let mut cmd = std::process::Command::new(&bin);
@@ -220,6 +232,9 @@ pub fn start_sitl(
         .stderr(std::process::Stdio::null());
     if let Some(t) = tlog {
         cmd.arg("--tlog").arg(t);
+    }
+    if let Some(f) = fault {
+        cmd.arg("--fault").arg(format!("0:{f}"));
     }
     let child = cmd
         .spawn()

@@ -15,7 +15,7 @@ use mavlink::dialects::ardupilotmega::MavMessage as M;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use crate::cli::companion::{free_udp_port, shipped_cache, sitl_binary, Child};
+use crate::cli::companion::{free_udp_port, shipped_cache, start_sitl_with};
 
 /// Arguments of `dynsoar bench link`.
 #[derive(clap::Args, Debug)]
@@ -84,35 +84,6 @@ fn rss_kb() -> Option<u64> {
         .ok()
 }
 
-fn start_sitl(
-    scenario: &Path,
-    speedup: f64,
-    port: u16,
-    fault: Option<&str>,
-) -> anyhow::Result<Child> {
-    let bin = sitl_binary()?;
-    let gcs = free_udp_port()?;
-    let mut cmd = std::process::Command::new(&bin);
-    cmd.arg("--scenario")
-        .arg(scenario)
-        .arg("--speedup")
-        .arg(format!("{speedup}"))
-        .arg("--endpoint")
-        .arg(format!("udpin:127.0.0.1:{port}"))
-        .arg("--endpoint")
-        .arg(format!("udpout:127.0.0.1:{gcs}"))
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null());
-    if let Some(f) = fault {
-        // Endpoint 0 is the companion's.
-        cmd.arg("--fault").arg(format!("0:{f}"));
-    }
-    let child = cmd
-        .spawn()
-        .with_context(|| format!("cannot start {}", bin.display()))?;
-    Ok(Child(child))
-}
-
 fn fly(
     scenario: &Path,
     speedup: f64,
@@ -127,7 +98,7 @@ fn fly(
         dir
     });
     let port = free_udp_port()?;
-    let _sitl = start_sitl(scenario, speedup, port, fault)?;
+    let _sitl = start_sitl_with(scenario, speedup, port, None, fault)?;
     let tap = Tap::start(format!("127.0.0.1:{port}").parse()?)?;
     let opts = Options {
         connect: format!("udpout:127.0.0.1:{}", tap.companion_port()),
