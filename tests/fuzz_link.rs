@@ -279,7 +279,15 @@ fn sitl_datagram_parser_survives_random_mutated_and_truncated_input() {
                     ..
                 } => {
                     decoded += 1;
-                    assert_eq!(*version, MavlinkVersion::V2, "case {case}");
+                    // Random bytes can hold a valid MAVLink 1 frame by chance (a stray 0xFE
+                    // whose 16-bit CRC happens to match): legitimate, but the frame must be
+                    // a whole frame of the buffer in the version its start byte says.
+                    let stx = if *version == MavlinkVersion::V2 {
+                        mav::STX_V2
+                    } else {
+                        mav::STX_V1
+                    };
+                    assert_eq!(bytes.first(), Some(&stx), "case {case}");
                     assert!(bytes.len() <= buf.len(), "case {case}");
                     msgs.push((**msg).clone());
                 }
