@@ -183,12 +183,32 @@ pub fn sitl_binary() -> anyhow::Result<PathBuf> {
     Ok(p)
 }
 
-/// A child process killed on drop.
-pub struct Child(pub std::process::Child);
+/// A child process killed on drop, with its standard error kept in a file so that a child
+/// that exits early (a scenario it refuses, a port in use) can say why.
+pub struct Child(pub std::process::Child, Option<PathBuf>);
+impl Child {
+    /// `Some(why)` once the process has exited: its exit status and the end of its stderr.
+    pub fn exited(&mut self) -> Option<String> {
+        let status = self.0.try_wait().ok()??;
+        let tail = self
+            .1
+            .as_ref()
+            .and_then(|p| std::fs::read_to_string(p).ok())
+            .map(|s| {
+                let lines: Vec<&str> = s.lines().collect();
+                lines[lines.len().saturating_sub(5)..].join("\n")
+            })
+            .unwrap_or_default();
+        Some(format!("{status}: {tail}"))
+    }
+}
 impl Drop for Child {
     fn drop(&mut self) {
         let _ = self.0.kill();
         let _ = self.0.wait();
+        if let Some(p) = &self.1 {
+            let _ = std::fs::remove_file(p);
+        }
     }
 }
 
@@ -228,8 +248,22 @@ pub fn start_sitl_with(
         .arg(format!("udpin:127.0.0.1:{port}"))
         .arg("--endpoint")
         .arg(format!("udpout:127.0.0.1:{gcs}"))
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null());
+        .stdout(std::process::Stdio::null());
+    let err_path = std::env::temp_dir().join(format!(
+        "dynsoar-sitl-{}-{port}.stderr",
+        std::process::id()
+    ));
+    let err_file = std::fs::File::create(&err_path).ok();
+    let err_path = match err_file {
+        Some(f) => {
+            cmd.stderr(f);
+            Some(err_path)
+        }
+        None => {
+            cmd.stderr(std::process::Stdio::null());
+            None
+        }
+    };
     if let Some(t) = tlog {
         cmd.arg("--tlog").arg(t);
     }
@@ -239,7 +273,7 @@ pub fn start_sitl_with(
     let child = cmd
         .spawn()
         .with_context(|| format!("cannot start {}", bin.display()))?;
-    Ok(Child(child))
+    Ok(Child(child, err_path))
 }
 
 fn proc_status_kb(key: &str) -> Option<u64> {

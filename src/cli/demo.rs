@@ -45,7 +45,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     let port = free_udp_port()?;
     let sitl_tlog = args.out.join("sitl.tlog");
-    let _sitl = start_sitl(&scenario, args.speedup, port, Some(&sitl_tlog))?;
+    let mut sitl = start_sitl(&scenario, args.speedup, port, Some(&sitl_tlog))?;
     let tap = Tap::start(format!("127.0.0.1:{port}").parse()?)?;
     tap.set_record(false);
     let opts = Options {
@@ -81,6 +81,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let names = ["no link", "idle", "planning", "no gain", "ready", "ENGAGED"];
     while !handle.is_finished() {
         std::thread::sleep(Duration::from_millis(200));
+        if let Some(why) = sitl.exited() {
+            handle.abort();
+            anyhow::bail!("dynsoar-sitl exited during the flight ({why})");
+        }
         let s = *prx.borrow();
         if s.state >= 1
             && guided_at

@@ -98,7 +98,7 @@ fn fly(
         dir
     });
     let port = free_udp_port()?;
-    let _sitl = start_sitl_with(scenario, speedup, port, None, fault)?;
+    let mut sitl = start_sitl_with(scenario, speedup, port, None, fault)?;
     let tap = Tap::start(format!("127.0.0.1:{port}").parse()?)?;
     let opts = Options {
         connect: format!("udpout:127.0.0.1:{}", tap.companion_port()),
@@ -127,6 +127,10 @@ fn fly(
     let mut last_report = Instant::now();
     while !handle.is_finished() {
         std::thread::sleep(Duration::from_millis(200));
+        if let Some(why) = sitl.exited() {
+            handle.abort();
+            anyhow::bail!("dynsoar-sitl exited during the flight ({why})");
+        }
         for e in tap.take() {
             if e.from_companion {
                 continue;
