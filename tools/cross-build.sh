@@ -7,9 +7,10 @@
 # Needs the Debian cross toolchain and the Rust target (the script says which is missing):
 #   sudo apt-get install crossbuild-essential-arm64   # or crossbuild-essential-armhf
 #   rustup target add aarch64-unknown-linux-gnu       # or armv7-unknown-linux-gnueabihf
-# Output: target/<triple>/release/dynsoar, built without the plotting extras (FEATURES below).
-# With --smoke it then runs the binary under qemu-user (apt-get install qemu-user):
-# --version, params check on the shipped files and a short optimisation.
+# Output: target/<triple>/board/dynsoar (profile `board`: release, stripped), built without the
+# plotting extras (FEATURES below). With --smoke it then runs the binary under qemu-user
+# (apt-get install qemu-user): --version, params check on the shipped files and a short
+# optimisation. CARGO_BUILD_JOBS limits the build's parallelism as usual.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 arch=${1:-}
@@ -27,15 +28,19 @@ FEATURES=${FEATURES:-runtime,cli}
 up=$(echo "$triple" | tr 'a-z-' 'A-Z_')
 export "CARGO_TARGET_${up}_LINKER=$cc"
 export "CC_${triple//-/_}=$cc"
-cargo build --release --locked --target "$triple" --bin dynsoar --no-default-features --features "$FEATURES"
-bin=target/$triple/release/dynsoar
-echo "built $bin ($(du -h "$bin" | cut -f1))"
+cargo build --profile board --locked --target "$triple" --bin dynsoar --no-default-features --features "$FEATURES"
+bin=${CARGO_TARGET_DIR:-target}/$triple/board/dynsoar
+echo "built $bin ($(stat -c %s "$bin") bytes, stripped)"
 if [ "$smoke" = 1 ]; then
   command -v "$qemu" >/dev/null || { echo "missing $qemu: apt-get install qemu-user" >&2; exit 1; }
   run() { "$qemu" -L "$sysroot" "$bin" "$@"; }
   run --version
   run params check params/*/*.toml
-  run optimize --nodes 40 --json > "target/$triple/smoke-optimize.json"
-  grep -q '"avg_net_power_w"' "target/$triple/smoke-optimize.json"
+  out=${CARGO_TARGET_DIR:-target}/$triple/smoke-optimize.json
+  t0=$(date +%s.%N)
+  run optimize --nodes 40 --json > "$out"
+  t1=$(date +%s.%N)
+  grep -q '"avg_net_power_w"' "$out"
+  echo "optimize --nodes 40 --json under $qemu: $(awk "BEGIN { printf \"%.1f\", $t1 - $t0 }") s wall (emulated, not a board's speed)"
   echo "smoke test passed under $qemu"
 fi

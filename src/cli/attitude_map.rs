@@ -183,9 +183,10 @@ fn single(a: &Args, setup: &Setup, t_h: f64, day: f64) -> anyhow::Result<()> {
             a.shear,
             inp.i1_w
         );
-        plot::heatmap(&png, &title, &m)?;
         files.push(csv.display().to_string());
-        files.push(png.display().to_string());
+        if plot::figure(plot::heatmap(&png, &title, &m))? {
+            files.push(png.display().to_string());
+        }
         let mut o = serde_json::to_value(best)?;
         if let Some(obj) = o.as_object_mut() {
             match kind {
@@ -292,7 +293,7 @@ fn sweep(a: &Args, setup: &Setup, kind: SweepKind, t_h: f64, day: f64) -> anyhow
         }
     }
     let png = a.out.join(format!("sweep_{name}.png"));
-    plot::lines(
+    let drawn = plot::figure(plot::lines(
         &png,
         &format!("maximum of eq. 28 vs {unit} (upwind-climb half), nd = {day}"),
         unit,
@@ -311,9 +312,9 @@ fn sweep(a: &Args, setup: &Setup, kind: SweepKind, t_h: f64, day: f64) -> anyhow
                 res.iter().map(|r| (r.value, r.solar_at_max_w)).collect(),
             ),
         ],
-    )?;
+    ))?;
     let png2 = a.out.join(format!("sweep_{name}_attitude.png"));
-    plot::lines(
+    let drawn2 = plot::figure(plot::lines(
         &png2,
         &format!("attitude of the maximum vs {unit}"),
         unit,
@@ -334,26 +335,29 @@ fn sweep(a: &Args, setup: &Setup, kind: SweepKind, t_h: f64, day: f64) -> anyhow
                     .collect(),
             ),
         ],
-    )?;
-    let mut files = vec![
-        csv.display().to_string(),
-        png.display().to_string(),
-        png2.display().to_string(),
-    ];
+    ))?;
+    let mut files = vec![csv.display().to_string()];
+    if drawn {
+        files.push(png.display().to_string());
+    }
+    if drawn2 {
+        files.push(png2.display().to_string());
+    }
     if kind == SweepKind::Time {
         // Fig. 11: the total map at each time.
         for (v, inp) in &pts {
             let m = attitude::map(inp, MapKind::Total, &Domain::full(a.step_deg));
             let p = a.out.join(format!("total_{v:05.2}h.png"));
-            plot::heatmap(
+            if plot::figure(plot::heatmap(
                 &p,
                 &format!(
                     "total power (eq. 28) at {v:.2} h, nd = {day}, I1 = {:.1} W",
                     inp.i1_w
                 ),
                 &m,
-            )?;
-            files.push(p.display().to_string());
+            ))? {
+                files.push(p.display().to_string());
+            }
         }
     }
     if a.flags.json {

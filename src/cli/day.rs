@@ -313,7 +313,7 @@ fn write_csv(path: &Path, rows: &[DayRow]) -> anyhow::Result<()> {
 }
 
 /// Fig. 17: the cycle-average powers through the day.
-pub fn plot_day(path: &Path, s: &SavedSweep, rows: &[DayRow]) -> anyhow::Result<()> {
+pub fn plot_day(path: &Path, s: &SavedSweep, rows: &[DayRow]) -> Result<(), plot::PlotError> {
     let series = |f: &dyn Fn(&DayRow) -> Option<f64>| -> Vec<(f64, f64)> {
         rows.iter()
             .filter_map(|r| f(r).map(|v| (r.solar_time_h, v)))
@@ -338,8 +338,7 @@ pub fn plot_day(path: &Path, s: &SavedSweep, rows: &[DayRow]) -> anyhow::Result<
         "local solar time (h)",
         "W (mechanical-equivalent)",
         &all,
-    )?;
-    Ok(())
+    )
 }
 
 /// Run `dynsoar day`.
@@ -352,7 +351,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let csv = a.out.join("day.csv");
     write_csv(&csv, &rs)?;
     let png = a.out.join("day_powers.png");
-    plot_day(&png, &saved, &rs)?;
+    let mut files = vec![csv.display().to_string()];
+    if plot::figure(plot_day(&png, &saved, &rs))? {
+        files.push(png.display().to_string());
+    }
     let cycles: Vec<(String, Vec<dynsoar::mission::cycle::TrajPoint>)> = a
         .traj_hours
         .iter()
@@ -370,11 +372,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         })
         .collect();
     let traj = a.out.join("day_trajectories.png");
-    plot::trajectories(
+    if plot::figure(plot::trajectories(
         &traj,
         "optimal DS cycles (x downwind, y left, h up; m)",
         &cycles,
-    )?;
+    ))? {
+        files.push(traj.display().to_string());
+    }
     if let Some(p) = &a.save {
         if let Some(d) = p.parent() {
             if !d.as_os_str().is_empty() {
@@ -384,11 +388,6 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         std::fs::write(p, serde_json::to_string(&saved)?)
             .with_context(|| format!("cannot write {}", p.display()))?;
     }
-    let files = vec![
-        csv.display().to_string(),
-        png.display().to_string(),
-        traj.display().to_string(),
-    ];
     if a.flags.json {
         println!(
             "{}",

@@ -8,7 +8,9 @@ use crate::cli::log;
 use anyhow::Context;
 use dynsoar::config::{aircraft, companion as ccfg};
 use dynsoar::runtime::companion::{self, tap::Tap, Options, PLANE_MODE_GUIDED};
+#[cfg(feature = "plot")]
 use mavlink::dialects::ardupilotmega::MavMessage as M;
+#[cfg(feature = "plot")]
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -124,6 +126,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 }
 
 /// Height and battery energy over flight time from a tlog, with the engaged spans shaded.
+#[cfg(feature = "plot")]
 pub fn plot_history(tlog: &[u8], png: &Path) -> anyhow::Result<()> {
     let recs = dynsoar::runtime::tlog::read_records(tlog);
     let mut boot0 = None;
@@ -216,4 +219,10 @@ pub fn plot_history(tlog: &[u8], png: &Path) -> anyhow::Result<()> {
     c2.draw_series(LineSeries::new(e.iter().copied(), RED.stroke_width(2)))?;
     root.present()?;
     Ok(())
+}
+
+/// The figure of [`plot_history`], in a build without the feature `plot`: refused.
+#[cfg(not(feature = "plot"))]
+pub fn plot_history(_tlog: &[u8], png: &Path) -> anyhow::Result<()> {
+    Err(dynsoar::mission::plot::PlotError::disabled(png).into())
 }

@@ -93,7 +93,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     let png = a.out.join("mission_energy.png");
     let series = |r: &MissionRun| r.hourly.iter().map(|s| (s.t_h, s.energy_wh)).collect();
-    plot::lines(
+    let drawn = plot::figure(plot::lines(
         &png,
         &format!(
             "battery energy, {battery_wh} Wh, start {} h, nd = {} ({}, eta_sc*eta_asc = {:.2})",
@@ -105,7 +105,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             Series::new("DS", series(&ds)),
             Series::new("no_DS", series(&no_ds)),
         ],
-    )?;
+    ))?;
     let hourly: Vec<serde_json::Value> = ds
         .hourly
         .iter()
@@ -118,7 +118,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             })
         })
         .collect();
-    let files = vec![csv.display().to_string(), png.display().to_string()];
+    let mut files = vec![csv.display().to_string()];
+    if drawn {
+        files.push(png.display().to_string());
+    }
     if a.flags.json {
         println!(
             "{}",

@@ -8,7 +8,9 @@ use dynsoar::optim::{
     problem_with_sun, solve_cycle, CycleProblem, CycleSolution, Objective, SqpSettings,
 };
 use dynsoar::physics::ephemeris::{parse_utc_iso8601, sun_position};
+#[cfg(feature = "plot")]
 use dynsoar::physics::integrate::integrate_interval_f64;
+#[cfg(feature = "plot")]
 use dynsoar::physics::solar::wing_normal;
 use dynsoar::physics::sun::{paper_sun, Sun};
 use std::path::PathBuf;
@@ -227,6 +229,13 @@ fn build_problem(a: &Args) -> anyhow::Result<(CycleProblem, SqpSettings, Provena
 
 /// Run `dynsoar optimize`.
 pub fn run(a: Args) -> anyhow::Result<()> {
+    if let (Some(p), false) = (&a.plot, dynsoar::mission::plot::ENABLED) {
+        bail!(
+            "--plot {}: {} (drop --plot, or build with the default features)",
+            p.display(),
+            dynsoar::mission::plot::DISABLED
+        );
+    }
     let (problem, sqp, prov) = build_problem(&a)?;
     if let Some(p) = &a.export_ocp {
         write_export(p, &problem, &sqp)?;
@@ -442,7 +451,8 @@ fn write_csv(path: &std::path::Path, s: &CycleSolution) -> anyhow::Result<()> {
     std::fs::write(path, out).with_context(|| format!("writing {}", path.display()))
 }
 
-/// Cumulative energies `[E_sun, E_T, E_wind, E_D]` at the nodes.
+/// Cumulative energies `[E_sun, E_T, E_wind, E_D]` at the nodes (for the figure).
+#[cfg(feature = "plot")]
 fn cumulative_energy(p: &CycleProblem, s: &CycleSolution) -> Vec<[f64; 4]> {
     let m = s.controls.len();
     let dt = s.tf_s / m.max(1) as f64;
@@ -467,6 +477,7 @@ fn cumulative_energy(p: &CycleProblem, s: &CycleSolution) -> Vec<[f64; 4]> {
     out
 }
 
+#[cfg(feature = "plot")]
 fn plot(path: &std::path::Path, p: &CycleProblem, s: &CycleSolution) -> anyhow::Result<()> {
     use plotters::prelude::*;
     let err = |e: &dyn std::fmt::Display| anyhow::anyhow!("plot {}: {e}", path.display());
@@ -1017,4 +1028,10 @@ pub fn bench_latency(a: LatencyArgs) -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+/// `--plot` in a build without the feature `plot`: refused before the solve (see [`run`]).
+#[cfg(not(feature = "plot"))]
+fn plot(path: &std::path::Path, _p: &CycleProblem, _s: &CycleSolution) -> anyhow::Result<()> {
+    Err(dynsoar::mission::plot::PlotError::disabled(path).into())
 }

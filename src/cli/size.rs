@@ -139,7 +139,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             )?;
         }
         drop(f);
-        plot::lines(
+        plot::figure(plot::lines(
             &a.out.join("thrust_tradeoff.png"),
             "solar-power-system mass vs thrust cap (DS)",
             "thrust cap T_max (N)",
@@ -158,7 +158,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                     tradeoff.iter().map(|(c, _, z)| (*c, z.m_t_kg)).collect(),
                 ),
             ],
-        )?;
+        ))?;
     }
     // The DS result: the best closed-loop cap of the search, or one sweep at the given cap.
     let (ds_sweep, ds) = if tradeoff.is_empty() {
@@ -202,7 +202,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         ));
     }
     let png = a.out.join("size_energy_72h.png");
-    plot::lines(
+    let drawn = plot::figure(plot::lines(
         &png,
         &format!(
             "energy of the solar power system, 72 h from 0:00, no mass limit (nd = {})",
@@ -211,7 +211,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         "time (h)",
         "cumulative net energy (mechanical-equivalent Wh)",
         &series,
-    )?;
+    ))?;
+    let files: Vec<String> = if drawn {
+        vec![png.display().to_string()]
+    } else {
+        Vec::new()
+    };
     if a.flags.json {
         let mut o = sizing_json(&ds);
         if let Some(obj) = o.as_object_mut() {
@@ -245,10 +250,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                         .collect(),
                 ),
             );
-            obj.insert(
-                "files".into(),
-                serde_json::json!([png.display().to_string()]),
-            );
+            obj.insert("files".into(), serde_json::json!(files));
         }
         println!("{o}");
         return Ok(());
@@ -275,6 +277,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             );
         }
     }
-    println!("  wrote {}", png.display());
+    for f in &files {
+        println!("  wrote {f}");
+    }
     Ok(())
 }

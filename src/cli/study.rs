@@ -123,13 +123,14 @@ fn write_csv(path: &Path, res: &[CaseResult]) -> anyhow::Result<()> {
 }
 
 /// Figs. 21-23: battery energy of the minimum-mass system over 72 h from 0:00 (started full).
+/// True when the figure was drawn ([`plot::figure`]).
 fn plot_group(
     path: &Path,
     title: &str,
     res: &[&CaseResult],
     eta_m: f64,
     eta_t: f64,
-) -> anyhow::Result<()> {
+) -> anyhow::Result<bool> {
     let mut series = Vec::new();
     for r in res {
         let table = r.sweep.table(true)?;
@@ -148,14 +149,13 @@ fn plot_group(
             run.hourly.iter().map(|h| (h.t_h, h.energy_wh)).collect(),
         ));
     }
-    plot::lines(
+    Ok(plot::figure(plot::lines(
         path,
         title,
         "time (h)",
         "stored energy (electrical Wh)",
         &series,
-    )?;
-    Ok(())
+    ))?)
 }
 
 /// Run `dynsoar study`.
@@ -177,14 +177,15 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let mut files = vec![csv.display().to_string()];
     for (t, fig, what) in [(4u8, 21, "p"), (5, 22, "V_R"), (6, 23, "nd")] {
         let p = a.out.join(format!("fig{fig}_{}.png", what.to_lowercase()));
-        plot_group(
+        if plot_group(
             &p,
             &format!("minimum-mass battery over 72 h, influence of {what} (Table {t})"),
             &group(t),
             eta_m,
             eta_t,
-        )?;
-        files.push(p.display().to_string());
+        )? {
+            files.push(p.display().to_string());
+        }
     }
     let json = serde_json::json!({
         "aircraft": sc.aircraft.name, "eta_sc_eta_asc": sc.aircraft.solar.eta_sc * sc.aircraft.solar.eta_asc,

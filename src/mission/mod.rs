@@ -13,7 +13,7 @@
 //! | [`ident`] | aircraft identification from a flight log (drag polar, lift curve, thrust) |
 //! | [`robust`] | the robustness grid of single-start solves over conditions |
 //! | `flags` | the optimiser flags every mission command takes (feature `cli`) |
-//! | `plot` | PNG figures (plotters; feature `cli`) |
+//! | `plot` | PNG figures (feature `cli`; the drawing, with plotters, needs feature `plot`) |
 
 pub mod adapter;
 pub mod attitude;
