@@ -106,6 +106,10 @@ pub struct SearchArgs {
     /// Skip the default 4-start multistart.
     #[arg(long)]
     pub no_default_multistart: bool,
+    /// Only the selected cases that the `--from` file does not hold yet (the data grows in
+    /// pieces; the cases it holds are carried over unchanged).
+    #[arg(long, requires = "from")]
+    pub missing: bool,
 }
 
 /// Arguments of `dynsoar bench quality`.
@@ -212,14 +216,26 @@ fn search(a: SearchArgs) -> anyhow::Result<()> {
     let t0 = Instant::now();
     let ac = aircraft::load_or_default(None)?;
     let comp = CompanionSettings::from_file(&companion::load_or_default(None)?);
-    let cases = selected(&a.sel);
-    if cases.is_empty() {
-        bail!("no case selected");
-    }
     let earlier = match &a.from {
         Some(p) => Some(read_data(p)?),
         None => None,
     };
+    let mut cases = selected(&a.sel);
+    if a.missing {
+        if let Some(f) = &earlier {
+            cases.retain(|c| !f.cases.iter().any(|e| e.condition == *c));
+        }
+    }
+    if cases.is_empty() {
+        bail!(
+            "no case selected{}",
+            if a.missing {
+                " (the --from file holds every selected case)"
+            } else {
+                ""
+            }
+        );
+    }
     let mut set = SearchSettings::default();
     if !a.tf_seeds.is_empty() {
         set.tf_seeds_s.clone_from(&a.tf_seeds);

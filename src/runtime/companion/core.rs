@@ -212,7 +212,7 @@ impl Companion {
 
     fn status(&mut self, severity: apm::MavSeverity, text: &str) {
         tracing::info!("{text}");
-        self.summary.events.push(text.to_string());
+        self.summary.push_event(text);
         self.outbox.push(output::statustext(severity, text));
     }
 

@@ -125,8 +125,11 @@ pub struct Summary {
     pub received: u64,
     /// Values rejected by checks (non-finite, out of range, stale).
     pub rejected_values: u64,
-    /// Events (STATUSTEXT lines).
-    pub events: Vec<String>,
+    /// The last [`Summary::EVENTS_KEPT`] events (STATUSTEXT lines), oldest first; a long
+    /// flight does not grow it without bound.
+    pub events: std::collections::VecDeque<String>,
+    /// Events sent in all, including those no longer kept in `events`.
+    pub events_total: u64,
     /// Last wind estimate: V_R, p, confidence.
     pub wind: Option<(f64, f64, f64)>,
     /// Plan E_sp per cycle of the last plan, J.
@@ -135,6 +138,20 @@ pub struct Summary {
     pub measured_e_cycle_j: Option<f64>,
     /// Tlog path.
     pub tlog: Option<PathBuf>,
+}
+
+impl Summary {
+    /// Events kept in [`Summary::events`].
+    pub const EVENTS_KEPT: usize = 256;
+
+    /// Record one event, forgetting the oldest beyond [`Summary::EVENTS_KEPT`].
+    pub fn push_event(&mut self, text: &str) {
+        if self.events.len() >= Self::EVENTS_KEPT {
+            self.events.pop_front();
+        }
+        self.events.push_back(text.to_string());
+        self.events_total += 1;
+    }
 }
 
 /// A live snapshot for progress displays.
@@ -179,4 +196,21 @@ pub fn format_summary(s: &Summary) -> String {
         out.push_str(&format!("\ntlog {}", t.display()));
     }
     out
+}
+
+#[cfg(test)]
+mod summary_tests {
+    use super::Summary;
+
+    #[test]
+    fn events_are_bounded_and_keep_the_latest() {
+        let mut s = Summary::default();
+        for i in 0..300 {
+            s.push_event(&format!("event {i}"));
+        }
+        assert_eq!(s.events.len(), Summary::EVENTS_KEPT);
+        assert_eq!(s.events_total, 300);
+        assert_eq!(s.events.front().map(String::as_str), Some("event 44"));
+        assert_eq!(s.events.back().map(String::as_str), Some("event 299"));
+    }
 }
