@@ -73,6 +73,10 @@ pub struct Selection {
     /// Only the first N cases (after --group).
     #[arg(long)]
     pub limit: Option<usize>,
+    /// Only these cases (ids as `quality list` prints them, comma-separated; after --group
+    /// and --limit).
+    #[arg(long, value_delimiter = ',')]
+    pub id: Vec<String>,
     /// Worker threads (cases in parallel).
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
@@ -162,6 +166,9 @@ fn selected(sel: &Selection) -> Vec<Condition> {
         .collect();
     if let Some(n) = sel.limit {
         cs.truncate(n);
+    }
+    if !sel.id.is_empty() {
+        cs.retain(|c| sel.id.iter().any(|i| *i == c.id));
     }
     cs
 }
