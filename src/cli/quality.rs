@@ -168,7 +168,7 @@ fn selected(sel: &Selection) -> Vec<Condition> {
         cs.truncate(n);
     }
     if !sel.id.is_empty() {
-        cs.retain(|c| sel.id.iter().any(|i| *i == c.id));
+        cs.retain(|c| sel.id.contains(&c.id));
     }
     cs
 }
