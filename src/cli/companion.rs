@@ -56,6 +56,14 @@ pub struct Args {
     /// Print a status line every this many seconds (0: quiet).
     #[arg(long, default_value_t = 5.0)]
     pub status_every: f64,
+    /// Preflight: connect, run every check made before engaging (autopilot limits, required
+    /// inputs, stream rates), print a pass/fail table and the envelope the planner would use,
+    /// and exit non-zero when a required check fails. Never plans or steers.
+    #[arg(long)]
+    pub check: bool,
+    /// With --check: give up after this many seconds of wall time.
+    #[arg(long, default_value_t = 20.0)]
+    pub check_wait: f64,
 }
 
 /// Read a signing key file: 32 raw bytes or 64 hex digits (whitespace ignored).
@@ -126,6 +134,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .worker_threads(2)
         .enable_all()
         .build()?;
+    if args.check {
+        let report = rt.block_on(companion::check(opts, args.check_wait))?;
+        println!("preflight of {}:", args.connect);
+        println!("{}", report.table());
+        if !report.passed() {
+            bail!("preflight failed");
+        }
+        return Ok(());
+    }
     let summary = rt.block_on(companion::run(opts, None))?;
     println!("{}", companion::format_summary(&summary));
     Ok(())

@@ -26,6 +26,7 @@ pub mod energy;
 pub mod ephemeris;
 pub mod frames;
 pub mod integrate;
+pub mod loiter;
 pub mod solar;
 pub mod sun;
 pub mod wind;

@@ -4,17 +4,19 @@
 
 use super::engagement::{permission, Engagement, Recovery, Tracking, Wait};
 use super::estimator::{self, SolarEstimator, WindEstimator, WindEstimatorSettings};
+use super::limits::{AutopilotLimits, Envelope, Limit, DEFAULT_LOITER_RADIUS_M};
 use super::output::{self, Target};
 use super::params::{Param, Params};
 use super::plan::Plan;
 use super::planner::{self, PlanOutcome, PlanRequest, Warm};
-use super::policy::{self, Conditions, Thresholds};
+use super::policy::{self, Conditions, PlanDecision, ReplanReason, Thresholds};
 use super::tracker;
-use super::vehicle::{Input, VehicleClock, VehicleState};
+use super::vehicle::{Input, Stream, VehicleClock, VehicleState};
 use super::{
     plane_mode_name, Options, Snapshot, Summary, ENGAGE_MARGIN_M, PLANE_MODE_GUIDED,
     RECOVERY_MAX_S, RECOVERY_MIN_S,
 };
+use crate::physics::loiter::{loiter_power, Loiter, LoiterPower};
 use crate::physics::sun::Sun;
 use mavlink::dialects::ardupilotmega as apm;
 use mavlink::MavHeader;
@@ -34,6 +36,12 @@ struct PlannerState {
     /// The last plan (or the wind) says dynamic soaring gains nothing: why. Cleared by a plan
     /// that gains, or a new link.
     no_gain: Option<String>,
+    /// Why the running solve was requested.
+    pending_reason: Option<ReplanReason>,
+    /// The loiter baseline in the conditions of the running solve.
+    pending_loiter: Option<LoiterPower>,
+    /// The loiter baseline of the held plan.
+    held_loiter: Option<LoiterPower>,
 }
 
 /// The companion's synchronous core.
@@ -68,6 +76,37 @@ pub struct Companion {
     force_replan: bool,
     next_reposition_s: f64,
     started: Instant,
+    limits: AutopilotLimits,
+    envelope: Envelope,
+    /// The envelope last announced (STATUSTEXT and log).
+    announced: Option<Envelope>,
+    /// The last refusal to engage announced, and when.
+    refused: Option<(String, f64)>,
+    /// Flight time the link came up, s.
+    link_since_s: f64,
+    /// Height and airspeed of the autopilot's own flight (last seen while not steering).
+    loiter_seen: Option<(f64, f64)>,
+    /// Preflight only: run the checks, never plan or steer.
+    preflight: bool,
+}
+
+/// A stream below this fraction of its requested rate is "far below" it: no engagement.
+pub const MIN_RATE_FRACTION: f64 = 0.5;
+
+/// Interval between requests for autopilot limits still missing, s of flight time.
+pub const LIMITS_RETRY_S: f64 = 2.0;
+
+/// One preflight check: what the companion needs before it engages.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Check {
+    /// What is checked.
+    pub name: String,
+    /// Passed.
+    pub pass: bool,
+    /// Needed to engage (a failed optional check is only reported).
+    pub required: bool,
+    /// The value seen or why it failed.
+    pub detail: String,
 }
 
 impl Companion {
@@ -101,7 +140,16 @@ impl Companion {
             planner_state.warm = c.ds.and_then(Warm::from_record);
             planner_state.warm_no_wind = c.no_wind.and_then(Warm::from_record);
         }
+        let limits = AutopilotLimits::default();
+        let envelope = Envelope::new(&limits, &opts.aircraft, &cfg.envelope);
         let c = Companion {
+            limits,
+            envelope,
+            announced: None,
+            refused: None,
+            link_since_s: 0.0,
+            loiter_seen: None,
+            preflight: false,
             params,
             wind,
             solar,
@@ -167,6 +215,31 @@ impl Companion {
     /// The parameters.
     pub fn params(&self) -> &Params {
         &self.params
+    }
+
+    /// Preflight only (`dynsoar companion --check`): checks run, nothing is planned or
+    /// steered.
+    pub fn set_preflight(&mut self) {
+        self.preflight = true;
+    }
+
+    /// The link is up, the stream rates had time to be measured, and every required check
+    /// passes.
+    pub fn preflight_settled(&self, now: Instant) -> bool {
+        let t = self.flight_now(now);
+        self.v.link_up
+            && t - self.link_since_s >= 3.0 * super::vehicle::RATE_WINDOW_S
+            && self.checks(now).iter().all(|c| c.pass || !c.required)
+    }
+
+    /// The envelope the planner and the tracker use now.
+    pub fn envelope(&self) -> &Envelope {
+        &self.envelope
+    }
+
+    /// The autopilot's limits read so far.
+    pub fn limits(&self) -> &AutopilotLimits {
+        &self.limits
     }
 
     /// The vehicle state.
@@ -273,6 +346,7 @@ impl Companion {
             self.opts.config.tracker.attitude_tau_s,
             &m,
         );
+        let (roll, pitch, thrust) = self.envelope.clip(roll, pitch, thrust);
         self.push_attitude_target(roll, pitch, thrust, m.yaw_rad);
         self.summary.recovery_setpoints += 1;
     }
@@ -352,6 +426,11 @@ impl Companion {
                 return;
             }
             _ if !from_vehicle => return,
+            apm::MavMessage::PARAM_VALUE(p) => {
+                let name = p.param_id.to_str().unwrap_or("").to_string();
+                self.on_autopilot_param(&name, p.param_value as f64, now);
+                return;
+            }
             _ => {}
         }
         // Messages carrying the autopilot's clock advance it first.
@@ -368,7 +447,14 @@ impl Companion {
         match self.v.ingest(msg, t) {
             Input::None => {}
             Input::Attitude => self.step_control(now),
-            Input::Position => self.check_height(now),
+            Input::Position => {
+                if !self.eng.steering() {
+                    if let (Some(h), Some(a)) = (self.v.h_m, self.v.airspeed_mps) {
+                        self.loiter_seen = Some((h, a));
+                    }
+                }
+                self.check_height(now)
+            }
             Input::Wind {
                 h_m,
                 speed_mps,
@@ -463,6 +549,59 @@ impl Companion {
         }
     }
 
+    /// A PARAM_VALUE from the autopilot: one of its limits, or nothing of ours.
+    fn on_autopilot_param(&mut self, name: &str, value: f64, now: Instant) {
+        let t = self.flight_now(now);
+        match self.limits.accept(name, value, t) {
+            Ok(Some(_)) => self.update_envelope(),
+            Ok(None) => {}
+            Err(why) => {
+                self.reject(format_args!("{why}"));
+                self.status(
+                    apm::MavSeverity::MAV_SEVERITY_WARNING,
+                    &format!("DS: limit refused {why}"),
+                );
+            }
+        }
+    }
+
+    /// Recompute the envelope; announce it (and re-plan inside it) when it changed.
+    fn update_envelope(&mut self) {
+        self.envelope = Envelope::new(
+            &self.limits,
+            &self.opts.aircraft,
+            &self.opts.config.envelope,
+        );
+        if self.announced == Some(self.envelope) {
+            return;
+        }
+        // Announce once every required limit is in (or when a later read changes it).
+        if self.announced.is_none() && !self.limits.missing().is_empty() {
+            return;
+        }
+        let line = self.envelope.line();
+        tracing::info!("{line}");
+        self.summary.push_event(&line);
+        let short = self.envelope.short();
+        self.outbox.push(output::statustext(
+            apm::MavSeverity::MAV_SEVERITY_INFO,
+            &short,
+        ));
+        if self.announced.is_some() && self.plan.is_some() {
+            self.force_replan = true;
+        }
+        self.announced = Some(self.envelope);
+    }
+
+    /// Ask the autopilot for every name of every limit.
+    fn request_limits(&mut self, t_s: f64) {
+        let target = self.target();
+        for n in AutopilotLimits::request_names() {
+            self.outbox.push(output::param_request_read(target, n));
+        }
+        self.limits.requested_s = Some(t_s);
+    }
+
     fn on_heartbeat(&mut self, hb: &apm::HEARTBEAT_DATA, now: Instant) {
         let t = self.flight_now(now);
         self.v.last_hb_wall = Some(now);
@@ -472,6 +611,7 @@ impl Companion {
             .contains(apm::MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
         if !self.v.link_up {
             self.v.link_up = true;
+            self.link_since_s = t;
             self.eng = Engagement::Standby(Wait::Start);
             self.planner.no_gain = None;
             self.next_rates_s = Some(t);
@@ -666,7 +806,8 @@ impl Companion {
         tr.last_phase_flight_s = t;
         self.eng = Engagement::Engaged(tr);
         self.last_sp = Some(sp);
-        self.push_attitude_target(sp.roll_rad, sp.pitch_rad, sp.thrust, m.yaw_rad);
+        let (roll, pitch, thrust) = self.envelope.clip(sp.roll_rad, sp.pitch_rad, sp.thrust);
+        self.push_attitude_target(roll, pitch, thrust, m.yaw_rad);
         self.summary.setpoints += 1;
     }
 
@@ -707,9 +848,21 @@ impl Companion {
         if let Some(due) = self.next_rates_s {
             if t >= due && self.v.link_up {
                 self.request_rates();
+                self.request_limits(t);
                 self.rates_sent += 1;
                 self.next_rates_s = (self.rates_sent < 2).then_some(t + 2.0);
             }
+        }
+        // Limits still missing: ask again.
+        if self.v.link_up
+            && !self.limits.missing().is_empty()
+            && self
+                .limits
+                .requested_s
+                .map(|r| t - r >= LIMITS_RETRY_S)
+                .unwrap_or(false)
+        {
+            self.request_limits(t);
         }
         // Parameter list, paced.
         for _ in 0..4 {
@@ -769,6 +922,10 @@ impl Companion {
             if let Some(g) = p.gain_w() {
                 vals.push(("DS_GAIN", g));
             }
+            if let Some(l) = &self.planner.held_loiter {
+                vals.push(("DS_P_LOIT", l.avg_net_power_w));
+                vals.push(("DS_GAIN_LT", p.avg_net_power_w - l.avg_net_power_w));
+            }
         }
         if self.last_e_meas_j.is_finite() {
             vals.push(("DS_E_MEAS", self.last_e_meas_j));
@@ -807,7 +964,7 @@ impl Companion {
     }
 
     fn maybe_plan(&mut self, now: Instant) -> Option<PlanRequest> {
-        if self.planner.busy || !self.v.link_up {
+        if self.preflight || self.planner.busy || !self.v.link_up {
             return None;
         }
         let t = self.flight_now(now);
@@ -874,6 +1031,8 @@ impl Companion {
             &self.thresholds(),
         )?;
         self.force_replan = false;
+        self.planner.pending_reason = Some(why);
+        self.planner.pending_loiter = self.loiter_baseline(&w, &sun, att);
         let with_no_wind = self.planner.no_wind_w.is_none()
             || policy::sun_moved(self.planner.no_wind_i1, i1, self.params.get(Param::RpSun));
         self.planner.busy = true;
@@ -883,7 +1042,7 @@ impl Companion {
         let env = &self.opts.config.envelope;
         let p = &self.opts.config.planner;
         Some(PlanRequest {
-            aircraft: self.opts.aircraft.clone(),
+            aircraft: self.envelope.aircraft_for_planner(&self.opts.aircraft),
             wind: w.field(),
             sun,
             attenuation: att,
@@ -899,6 +1058,38 @@ impl Companion {
             warm: self.planner.warm.clone(),
             warm_no_wind: self.planner.warm_no_wind.clone(),
         })
+    }
+
+    /// What the aircraft does if the companion does nothing, in the estimated wind: the
+    /// autopilot's loiter at its cruise airspeed (else the airspeed it was seen flying), at the
+    /// height it was seen loitering (else the current one), on its `WP_LOITER_RAD` circle.
+    fn loiter_baseline(
+        &self,
+        w: &estimator::WindEstimate,
+        sun: &Sun,
+        att: f64,
+    ) -> Option<LoiterPower> {
+        let ac = self.envelope.aircraft_for_planner(&self.opts.aircraft);
+        let model = crate::physics::dynamics::FlightModel::new(ac.aircraft(), w.field());
+        let v = self
+            .envelope
+            .v_cruise_mps
+            .or(self.loiter_seen.map(|l| l.1))?;
+        let h = self.loiter_seen.map(|l| l.0).or(self.v.h_m)?;
+        let (r, sign) = self
+            .limits
+            .get(Limit::LoiterRadius)
+            .map(|r| (r.value.abs(), r.value.signum()))
+            .unwrap_or((DEFAULT_LOITER_RADIUS_M, 1.0));
+        let i1 = planner::i1_w(&self.opts.aircraft, sun, att);
+        let sun_dir = sun.dir_wind_frame(w.from_rad);
+        let l = Loiter {
+            v_mps: v,
+            h_m: h,
+            radius_m: r,
+            turn_sign: sign,
+        };
+        loiter_power(&model, sun_dir, i1, &l, 360)
     }
 
     /// A solve finished (received at wall time `now`).
@@ -917,36 +1108,64 @@ impl Companion {
                 if p.no_wind_power_w.is_none() {
                     p.no_wind_power_w = self.planner.no_wind_w;
                 }
-                self.planner.warm = out.warm;
-                self.save_cache();
-                self.summary.plans += 1;
-                self.summary.plan_e_cycle_j = Some(p.energy.sp_j());
-                let gain = p.gain_w();
+                let loiter = self.planner.pending_loiter.take();
+                let reason = self.planner.pending_reason.take();
+                let loiter_w = loiter.map(|l| l.avg_net_power_w);
+                let baseline = loiter_w.or(p.no_wind_power_w);
+                let fig = |x: Option<f64>| x.map(|g| format!("{g:.1}")).unwrap_or("?".into());
                 self.status(
                     apm::MavSeverity::MAV_SEVERITY_INFO,
                     &format!(
-                        "plan {:.1}W gain {}W tf {:.1}s {:.0}ms",
+                        "plan {:.1}W loiter {}W no-wind {}W tf {:.0}s {:.0}ms",
                         p.avg_net_power_w,
-                        gain.map(|g| format!("{g:.1}")).unwrap_or("?".into()),
+                        fig(loiter_w),
+                        fig(p.no_wind_power_w),
                         p.tf_s,
                         out.solve_ms
                     ),
                 );
+                self.summary.loiter_w = loiter_w.or(self.summary.loiter_w);
+                self.summary.no_wind_w = p.no_wind_power_w.or(self.summary.no_wind_w);
                 let min_gain = self.params.get(Param::GainMin);
-                if gain.map(|g| g < min_gain).unwrap_or(true) {
-                    self.disengage("DS gains nothing", t);
-                    self.plan = None;
-                    let why = format!(
-                        "{} W < {min_gain:.1} W",
-                        gain.map(|g| format!("{g:.1}")).unwrap_or("?".into())
-                    );
-                    self.status(
-                        apm::MavSeverity::MAV_SEVERITY_NOTICE,
-                        &format!("DS gains nothing: {why}"),
-                    );
-                    self.planner.no_gain = Some(why);
-                    return;
+                let held = self.plan.as_ref().map(|q| q.avg_net_power_w);
+                match policy::judge_plan(p.avg_net_power_w, baseline, held, reason, min_gain) {
+                    PlanDecision::KeepCurrent { new_w, current_w } => {
+                        self.summary.kept_plans += 1;
+                        self.status(
+                            apm::MavSeverity::MAV_SEVERITY_INFO,
+                            &format!("re-plan {new_w:.1}W < flown {current_w:.1}W: kept"),
+                        );
+                        return;
+                    }
+                    PlanDecision::NoGain {
+                        gain_w,
+                        threshold_w,
+                    } => {
+                        self.planner.warm = out.warm;
+                        self.save_cache();
+                        self.disengage("DS gains nothing", t);
+                        self.plan = None;
+                        self.planner.held_loiter = None;
+                        let over = if loiter_w.is_some() {
+                            "the loiter"
+                        } else {
+                            "no wind"
+                        };
+                        let why = format!("{} W < {threshold_w:.1} W over {over}", fig(gain_w));
+                        self.status(
+                            apm::MavSeverity::MAV_SEVERITY_NOTICE,
+                            &format!("DS gains nothing: {why}"),
+                        );
+                        self.planner.no_gain = Some(why);
+                        return;
+                    }
+                    PlanDecision::Fly { .. } => {}
                 }
+                self.planner.warm = out.warm;
+                self.save_cache();
+                self.summary.plans += 1;
+                self.summary.plan_e_cycle_j = Some(p.energy.sp_j());
+                self.planner.held_loiter = loiter;
                 self.planner.no_gain = None;
                 let old_tf = self.plan.as_ref().map(|q| q.tf_s);
                 let new_tf = p.tf_s;
@@ -994,6 +1213,9 @@ impl Companion {
     }
 
     fn maybe_engage(&mut self, now: Instant) {
+        if self.preflight {
+            return;
+        }
         let t = self.flight_now(now);
         let perm = permission(self.v.link_up, self.v.mode, self.params.enabled());
         match &self.eng {
@@ -1020,11 +1242,35 @@ impl Companion {
             self.eng = Engagement::Standby(Wait::Plan);
             return;
         };
+        if let Some(c) = self.checks(now).into_iter().find(|c| c.required && !c.pass) {
+            let why = format!("{}: {}", c.name, c.detail);
+            // Rates need a window of samples after the link comes up: only then a refusal.
+            let settling = t - self.link_since_s < 3.0 * super::vehicle::RATE_WINDOW_S;
+            if !settling {
+                self.refuse(&why, t);
+            }
+            self.eng = Engagement::Standby(Wait::Input(why));
+            return;
+        }
+        // The limits again before engaging (they may have been changed since they were read).
+        if !self.limits.fresh(t) {
+            if self
+                .limits
+                .requested_s
+                .map(|r| t - r >= LIMITS_RETRY_S)
+                .unwrap_or(true)
+            {
+                self.request_limits(t);
+            }
+            self.eng = Engagement::Standby(Wait::Input("autopilot limits (reading)".into()));
+            return;
+        }
         let Some(m) = self.v.measured() else {
             self.eng = Engagement::Standby(Wait::Input(self.missing_state()));
             return;
         };
         let env = &self.opts.config.envelope;
+        let (v_lo, v_hi) = self.envelope.v_engage_mps;
         // The margin on the predicted pull-out too, so a join is not undone by the height
         // guard's next check (engage, disengage, engage within milliseconds).
         if !self.clear_of_floor(&m) {
@@ -1035,10 +1281,10 @@ impl Companion {
             )));
             return;
         }
-        if m.airspeed_mps < env.v_min_mps || m.airspeed_mps > env.v_max_mps {
+        if m.airspeed_mps < v_lo || m.airspeed_mps > v_hi {
             self.eng = Engagement::Standby(Wait::Envelope(format!(
-                "airspeed {:.1} m/s outside {:.1}..{:.1}",
-                m.airspeed_mps, env.v_min_mps, env.v_max_mps
+                "airspeed {:.1} m/s outside {v_lo:.1}..{v_hi:.1}",
+                m.airspeed_mps
             )));
             return;
         }
@@ -1070,6 +1316,169 @@ impl Companion {
             &format!("DS engaged at phase {:.1}/{:.1}s h {:.1}m", ph, tf, m.h_m),
         );
         self.step_control(now);
+    }
+
+    /// The rate requested for a stream, Hz.
+    fn requested_hz(&self, s: Stream) -> f64 {
+        let l = &self.opts.config.link;
+        match s {
+            Stream::Attitude | Stream::Position | Stream::Airspeed => l.state_rate_hz,
+            Stream::Wind => l.wind_rate_hz,
+            Stream::Battery | Stream::Time => l.battery_rate_hz,
+        }
+    }
+
+    /// Every check the companion makes before it engages, at wall time `now`: the autopilot's
+    /// limits, the required inputs and their stream rates (and, reported only, the battery).
+    pub fn checks(&self, now: Instant) -> Vec<Check> {
+        let t = self.flight_now(now);
+        let mut out = Vec::new();
+        let mut add = |name: &str, pass: bool, required: bool, detail: String| {
+            out.push(Check {
+                name: name.to_string(),
+                pass,
+                required,
+                detail,
+            })
+        };
+        add(
+            "autopilot heartbeat",
+            self.v.link_up,
+            true,
+            match (self.v.link_up, self.v.mode) {
+                (true, Some(m)) => format!(
+                    "sys {} comp {}, mode {}",
+                    self.v.sysid.unwrap_or(0),
+                    self.v.compid,
+                    plane_mode_name(m)
+                ),
+                _ => "none".to_string(),
+            },
+        );
+        for l in Limit::ALL {
+            let names: Vec<&str> = l.names().iter().map(|(n, _)| *n).collect();
+            match self.limits.get(l) {
+                Some(r) => add(
+                    l.label(),
+                    true,
+                    l.required(),
+                    format!("{} = {}", r.name, r.value),
+                ),
+                None if l.required() => add(
+                    l.label(),
+                    false,
+                    true,
+                    format!("not answered ({})", names.join(" or ")),
+                ),
+                None => add(
+                    l.label(),
+                    true,
+                    false,
+                    format!("not answered ({}): assumed unlimited", names.join(" or ")),
+                ),
+            }
+        }
+        let have = |o: bool, what: &str| {
+            if o {
+                "present".to_string()
+            } else {
+                format!("no {what}")
+            }
+        };
+        add(
+            "airspeed",
+            self.v.airspeed_mps.is_some(),
+            true,
+            match self.v.airspeed_mps {
+                Some(a) => format!("{a:.1} m/s"),
+                None => "no VFR_HUD airspeed".into(),
+            },
+        );
+        add(
+            "position",
+            self.v.lat_deg.is_some() && self.v.h_m.is_some(),
+            true,
+            match (self.v.lat_deg, self.v.lon_deg, self.v.h_m) {
+                (Some(la), Some(lo), Some(h)) => {
+                    format!(
+                        "{la:.5} {lo:.5}, h {h:.1} m ({})",
+                        self.v.height_source.name()
+                    )
+                }
+                _ => "no GLOBAL_POSITION_INT".into(),
+            },
+        );
+        add(
+            "attitude",
+            self.v.yaw_rad.is_some(),
+            true,
+            have(self.v.yaw_rad.is_some(), "ATTITUDE"),
+        );
+        add(
+            "time",
+            self.v.unix_offset_s.is_some(),
+            true,
+            have(self.v.unix_offset_s.is_some(), "SYSTEM_TIME with UTC"),
+        );
+        let (wind_n, _) = self.wind.counts();
+        add(
+            "wind",
+            wind_n > 0,
+            true,
+            if wind_n > 0 {
+                format!("{wind_n} samples")
+            } else {
+                "no WIND sample".into()
+            },
+        );
+        for s in [
+            Stream::Attitude,
+            Stream::Position,
+            Stream::Airspeed,
+            Stream::Wind,
+            Stream::Time,
+            Stream::Battery,
+        ] {
+            let req = self.requested_hz(s);
+            let required = s != Stream::Battery;
+            let (pass, detail) = match self.v.stream(s).rate_at(t) {
+                None => (false, "not measured yet".to_string()),
+                Some(r) if r < MIN_RATE_FRACTION * req => (
+                    false,
+                    format!(
+                        "{r:.1} Hz, below {:.0} % of the {req:.1} Hz requested",
+                        100.0 * MIN_RATE_FRACTION
+                    ),
+                ),
+                Some(r) => (true, format!("{r:.1} Hz (requested {req:.1})")),
+            };
+            add(&format!("{} rate", s.name()), pass, required, detail);
+        }
+        add(
+            "solar input",
+            self.v.solar_w.is_some(),
+            false,
+            match self.v.solar_w {
+                Some(w) => format!("BATTERY_STATUS instance 1: {w:.1} W"),
+                None => "no BATTERY_STATUS instance 1: sun model only".into(),
+            },
+        );
+        out
+    }
+
+    /// Refuse to engage, saying why (again when the reason changes, or after 30 s).
+    fn refuse(&mut self, why: &str, t_s: f64) {
+        let repeat = match &self.refused {
+            Some((w, at)) => w != why || t_s - at > 30.0,
+            None => true,
+        };
+        if repeat {
+            self.refused = Some((why.to_string(), t_s));
+            self.status(
+                apm::MavSeverity::MAV_SEVERITY_WARNING,
+                &format!("DS refused: {why}"),
+            );
+        }
     }
 
     /// Which of the tracker's inputs is missing.

@@ -29,6 +29,7 @@ pub mod core;
 pub mod engagement;
 pub mod estimator;
 pub mod height;
+pub mod limits;
 pub mod output;
 pub mod params;
 pub mod plan;
@@ -48,7 +49,7 @@ pub mod wind_estimate;
 
 pub use self::core::Companion;
 pub use engagement::{DsState, Engagement, Wait};
-pub use shell::run;
+pub use shell::{check, run, CheckReport};
 
 use crate::config::aircraft::AircraftFile;
 use crate::config::companion::CompanionFile;
@@ -132,6 +133,13 @@ pub struct Summary {
     pub events_total: u64,
     /// Last wind estimate: V_R, p, confidence.
     pub wind: Option<(f64, f64, f64)>,
+    /// Average net power of the autopilot's own loiter in the estimated wind (the baseline of
+    /// the decision), W.
+    pub loiter_w: Option<f64>,
+    /// Average net power of the paper's optimal no-wind cycle, W.
+    pub no_wind_w: Option<f64>,
+    /// Re-plans not flown because they were worse for the same conditions.
+    pub kept_plans: u64,
     /// Plan E_sp per cycle of the last plan, J.
     pub plan_e_cycle_j: Option<f64>,
     /// Measured mechanical-equivalent net energy per cycle, mean over the engaged cycles, J.
@@ -184,6 +192,20 @@ pub fn format_summary(s: &Summary) -> String {
     if let Some((vr, p, c)) = s.wind {
         out.push_str(&format!(
             "\nwind estimate V_R {vr:.2} m/s, p {p:.3}, confidence {c:.2}"
+        ));
+    }
+    if s.loiter_w.is_some() || s.no_wind_w.is_some() {
+        let f = |x: Option<f64>| x.map(|v| format!("{v:.1} W")).unwrap_or("?".into());
+        out.push_str(&format!(
+            "\nbaseline: autopilot loiter {}, paper no-wind cycle {}",
+            f(s.loiter_w),
+            f(s.no_wind_w)
+        ));
+    }
+    if s.kept_plans > 0 {
+        out.push_str(&format!(
+            "\n{} re-plans worse for the same conditions were not flown",
+            s.kept_plans
         ));
     }
     if let Some(e) = s.plan_e_cycle_j {

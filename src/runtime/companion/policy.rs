@@ -141,9 +141,154 @@ pub fn replan_reason(
     None
 }
 
+/// Gain hysteresis, W: a plan that is held (ready or flown) is dropped only when its gain
+/// falls this far below `DS_GAINMIN`; a companion without a plan needs the full `DS_GAINMIN`.
+pub const GAIN_HYSTERESIS_W: f64 = 1.0;
+
+/// A re-plan for the conditions of the plan being held replaces it only when it is not worse
+/// by more than this, W (solver noise).
+pub const SAME_CONDITIONS_TOLERANCE_W: f64 = 0.05;
+
+/// What to do with a converged plan.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PlanDecision {
+    /// Fly it (replacing the held plan, if any).
+    Fly {
+        /// Gain over the baseline, W.
+        gain_w: f64,
+    },
+    /// Keep the held plan: the new one is worse for the same conditions.
+    KeepCurrent {
+        /// The new plan's average net power, W.
+        new_w: f64,
+        /// The held plan's, W.
+        current_w: f64,
+    },
+    /// Dynamic soaring gains nothing here (or there is no baseline to tell).
+    NoGain {
+        /// Gain over the baseline, W (None: no baseline).
+        gain_w: Option<f64>,
+        /// The gain that was needed, W.
+        threshold_w: f64,
+    },
+}
+
+/// Decide on a converged plan of average net power `new_w` against `baseline_w` (what the
+/// aircraft does when the companion does nothing), with `held_w` the power of the plan held
+/// now (None: none), `reason` why the plan was requested and `min_gain_w` = `DS_GAINMIN`.
+pub fn judge_plan(
+    new_w: f64,
+    baseline_w: Option<f64>,
+    held_w: Option<f64>,
+    reason: Option<ReplanReason>,
+    min_gain_w: f64,
+) -> PlanDecision {
+    if let (Some(cur), Some(r)) = (held_w, reason) {
+        if r.same_conditions() && !(new_w >= cur - SAME_CONDITIONS_TOLERANCE_W) {
+            return PlanDecision::KeepCurrent {
+                new_w,
+                current_w: cur,
+            };
+        }
+    }
+    let threshold_w = if held_w.is_some() {
+        min_gain_w - GAIN_HYSTERESIS_W
+    } else {
+        min_gain_w
+    };
+    match baseline_w {
+        Some(b) if new_w.is_finite() && b.is_finite() && new_w - b >= threshold_w => {
+            PlanDecision::Fly { gain_w: new_w - b }
+        }
+        Some(b) => PlanDecision::NoGain {
+            gain_w: Some(new_w - b),
+            threshold_w,
+        },
+        None => PlanDecision::NoGain {
+            gain_w: None,
+            threshold_w,
+        },
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn re_plan_noise_around_the_threshold_neither_engages_nor_drops_the_plan_each_time() {
+        let min = 0.5;
+        // Without a plan the full threshold is needed.
+        assert!(matches!(
+            judge_plan(10.3, Some(10.0), None, Some(ReplanReason::FirstPlan), min),
+            PlanDecision::NoGain { .. }
+        ));
+        assert!(matches!(
+            judge_plan(10.6, Some(10.0), None, Some(ReplanReason::FirstPlan), min),
+            PlanDecision::Fly { .. }
+        ));
+        // Held: a re-plan for new wind that gains 0.3 W keeps flying (inside the band) ...
+        let wind = ReplanReason::WindSpeed { from: 8.0, to: 8.5 };
+        assert!(matches!(
+            judge_plan(10.3, Some(10.0), Some(10.6), Some(wind), min),
+            PlanDecision::Fly { .. }
+        ));
+        // ... one below the band stops.
+        assert!(matches!(
+            judge_plan(9.4, Some(10.0), Some(10.6), Some(wind), min),
+            PlanDecision::NoGain { .. }
+        ));
+        // No baseline: nothing to beat.
+        assert!(matches!(
+            judge_plan(10.0, None, None, None, min),
+            PlanDecision::NoGain { gain_w: None, .. }
+        ));
+    }
+
+    #[test]
+    fn a_worse_re_plan_for_the_same_conditions_never_replaces_the_flown_plan() {
+        let d = judge_plan(
+            11.0,
+            Some(5.0),
+            Some(12.0),
+            Some(ReplanReason::Periodic),
+            0.5,
+        );
+        assert_eq!(
+            d,
+            PlanDecision::KeepCurrent {
+                new_w: 11.0,
+                current_w: 12.0
+            }
+        );
+        // Better, equal or within the tolerance: flown.
+        for w in [12.5, 12.0, 11.97] {
+            assert!(matches!(
+                judge_plan(w, Some(5.0), Some(12.0), Some(ReplanReason::Periodic), 0.5),
+                PlanDecision::Fly { .. }
+            ));
+        }
+        // New conditions: the old figure is for other conditions, the new plan is flown.
+        let sun = ReplanReason::Sun {
+            from: 90.0,
+            to: 60.0,
+        };
+        assert!(matches!(
+            judge_plan(11.0, Some(5.0), Some(12.0), Some(sun), 0.5),
+            PlanDecision::Fly { .. }
+        ));
+        // A NaN plan never replaces one.
+        assert!(matches!(
+            judge_plan(
+                f64::NAN,
+                Some(5.0),
+                Some(12.0),
+                Some(ReplanReason::Periodic),
+                0.5
+            ),
+            PlanDecision::KeepCurrent { .. }
+        ));
+    }
 
     const TH: Thresholds = Thresholds {
         v_ref_mps: 0.4,

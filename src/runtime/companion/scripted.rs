@@ -32,7 +32,25 @@ pub struct Script {
     pub yaw_rad: f64,
     /// Everything the core sent.
     pub sent: Vec<apm::MavMessage>,
+    /// Plan requests the core made.
+    pub requests: Vec<super::planner::PlanRequest>,
+    /// The autopilot's parameters it answers PARAM_REQUEST_READ for.
+    pub ap_params: Vec<(&'static str, f32)>,
+    /// Send VFR_HUD.
+    pub with_airspeed: bool,
+    /// WIND period, s.
+    pub wind_every_s: f64,
 }
+
+/// ArduPlane 4.7's limits under their current names.
+pub const ARDUPLANE_LIMITS: [(&str, f32); 6] = [
+    ("ROLL_LIMIT_DEG", 60.0),
+    ("PTCH_LIM_MAX_DEG", 45.0),
+    ("PTCH_LIM_MIN_DEG", -45.0),
+    ("AIRSPEED_MIN", 7.8),
+    ("AIRSPEED_CRUISE", 12.0),
+    ("THR_MAX", 100.0),
+];
 
 const AP: MavHeader = MavHeader {
     system_id: 1,
@@ -62,10 +80,13 @@ pub fn options() -> Options {
     }
 }
 
-/// A level circle at 12 m/s and 20 m, gaining `gain_w` over its no-wind comparison.
+/// A level circle at 12 m/s and 20 m to fly, labelled with an average net power far above
+/// (`gain_w > 0`) or far below (`gain_w <= 0`) any loiter's, and `gain_w` above its no-wind
+/// comparison: the scripts test the state machine, not the figures.
 pub fn circle_plan(gain_w: f64) -> Plan {
     let model = FlightModel::new(Aircraft::paper(), WindField::new(WindProfile::PAPER));
     let mut p = steady_circle(&model, 12.0, 20.0, 0.4, 40);
+    p.avg_net_power_w = if gain_w > 0.0 { 500.0 } else { -500.0 };
     p.no_wind_power_w = Some(p.avg_net_power_w - gain_w);
     p
 }
@@ -90,6 +111,10 @@ impl Script {
             airspeed_mps: 12.0,
             yaw_rad: 1.0,
             sent: Vec::new(),
+            requests: Vec::new(),
+            ap_params: ARDUPLANE_LIMITS.to_vec(),
+            with_airspeed: true,
+            wind_every_s: 0.1,
         }
     }
 
@@ -115,7 +140,28 @@ impl Script {
     }
 
     fn drain(&mut self) {
-        self.sent.extend(self.core.take_outbox());
+        let out = self.core.take_outbox();
+        let asked: Vec<String> = out
+            .iter()
+            .filter_map(|m| match m {
+                apm::MavMessage::PARAM_REQUEST_READ(r) if r.target_component == 1 => {
+                    r.param_id.to_str().ok().map(|s| s.to_string())
+                }
+                _ => None,
+            })
+            .collect();
+        self.sent.extend(out);
+        for name in asked {
+            if let Some(&(n, v)) = self.ap_params.iter().find(|(n, _)| *n == name) {
+                self.send(apm::MavMessage::PARAM_VALUE(apm::PARAM_VALUE_DATA {
+                    param_value: v,
+                    param_count: 100,
+                    param_index: 0,
+                    param_id: n.into(),
+                    param_type: apm::MavParamType::MAV_PARAM_TYPE_REAL32,
+                }));
+            }
+        }
     }
 
     /// The autopilot's heartbeat in the current mode.
@@ -146,10 +192,12 @@ impl Script {
                 ..apm::GLOBAL_POSITION_INT_DATA::DEFAULT
             },
         ));
-        self.send(apm::MavMessage::VFR_HUD(apm::VFR_HUD_DATA {
-            airspeed: self.airspeed_mps as f32,
-            ..apm::VFR_HUD_DATA::DEFAULT
-        }));
+        if self.with_airspeed {
+            self.send(apm::MavMessage::VFR_HUD(apm::VFR_HUD_DATA {
+                airspeed: self.airspeed_mps as f32,
+                ..apm::VFR_HUD_DATA::DEFAULT
+            }));
+        }
         self.send(apm::MavMessage::ATTITUDE(apm::ATTITUDE_DATA {
             time_boot_ms: ms,
             roll: 0.3,
@@ -163,7 +211,9 @@ impl Script {
     /// [`Script::plan`]).
     pub fn tick(&mut self) {
         let now = self.now();
-        let _ = self.core.on_tick(now, Some(now));
+        if let Some(r) = self.core.on_tick(now, Some(now)) {
+            self.requests.push(r);
+        }
         self.drain();
     }
 
@@ -172,8 +222,28 @@ impl Script {
     pub fn fly(&mut self, dt_s: f64) {
         let end = self.t_s + dt_s;
         let mut next_hb = self.t_s;
+        let mut next_wind = self.t_s;
+        let mut next_time = self.t_s;
         while self.t_s < end {
             self.t_s += 0.04;
+            if self.t_s >= next_wind {
+                next_wind += self.wind_every_s;
+                self.send(apm::MavMessage::WIND(apm::WIND_DATA {
+                    direction: 0.0,
+                    speed: (8.0 * (self.h_m.max(1.0) / 20.0).powf(0.25)) as f32,
+                    speed_z: 0.0,
+                }));
+            }
+            if self.t_s >= next_time {
+                next_time += 0.5;
+                let ms = self.boot_ms();
+                // 2026-06-30 18:00 UTC plus the flight time.
+                let unix_us = 1_782_842_400_000_000u64 + (self.t_s * 1e6) as u64;
+                self.send(apm::MavMessage::SYSTEM_TIME(apm::SYSTEM_TIME_DATA {
+                    time_unix_usec: unix_us,
+                    time_boot_ms: ms,
+                }));
+            }
             self.h_m += self.climb_mps * 0.04;
             self.yaw_rad = (self.yaw_rad + 0.04 * 0.4).rem_euclid(std::f64::consts::TAU);
             if self.t_s >= next_hb {
@@ -205,11 +275,20 @@ impl Script {
     pub fn engaged() -> Script {
         let mut s = Script::new();
         s.heartbeat();
-        s.fly(0.5);
+        s.fly(2.5);
         s.plan(circle_plan(5.0));
         s.fly(0.5);
         assert!(s.core.engaged(), "{:?}", s.core.engagement());
         s
+    }
+
+    /// Link up in GUIDED with a gaining plan, flown for `dt_s`: engaged or refused.
+    pub fn ready(mut self, dt_s: f64) -> Script {
+        self.heartbeat();
+        self.fly(2.5);
+        self.plan(circle_plan(5.0));
+        self.fly(dt_s);
+        self
     }
 
     /// STATUSTEXTs sent so far.
@@ -478,12 +557,154 @@ fn the_console_says_what_it_waits_for() {
     assert_eq!(s.core.describe(), "ready: waiting for GUIDED (now LOITER)");
     s.mode = PLANE_MODE_GUIDED;
     s.h_m = 60.0;
-    s.fly(1.1);
+    s.fly(3.1);
     assert!(
         s.core
             .describe()
             .starts_with("ready: approaching the join point"),
         "{}",
         s.core.describe()
+    );
+}
+
+#[test]
+fn no_airspeed_refuses_to_engage_and_says_why() {
+    let mut s = Script::new();
+    s.with_airspeed = false;
+    let s = s.ready(8.0);
+    assert!(!s.core.engaged());
+    assert!(
+        s.texts()
+            .iter()
+            .any(|t| t.starts_with("DS refused: airspeed")),
+        "{:?}",
+        s.texts()
+    );
+    assert!(
+        s.core.describe().contains("airspeed"),
+        "{}",
+        s.core.describe()
+    );
+    assert_eq!(s.setpoints(), 0);
+}
+
+#[test]
+fn a_stream_far_below_its_rate_refuses_to_engage() {
+    let mut s = Script::new();
+    // WIND requested at 10 Hz, arriving at 1 Hz.
+    s.wind_every_s = 1.0;
+    let s = s.ready(8.0);
+    assert!(!s.core.engaged());
+    assert!(
+        s.texts()
+            .iter()
+            .any(|t| t.starts_with("DS refused: WIND rate")),
+        "{:?}",
+        s.texts()
+    );
+}
+
+#[test]
+fn unknown_autopilot_limits_refuse_to_engage() {
+    let mut s = Script::new();
+    s.ap_params.retain(|(n, _)| *n != "ROLL_LIMIT_DEG");
+    let s = s.ready(8.0);
+    assert!(!s.core.engaged());
+    assert!(
+        s.texts()
+            .iter()
+            .any(|t| t.starts_with("DS refused: roll limit")),
+        "{:?}",
+        s.texts()
+    );
+    // Both names were asked for, again and again.
+    let asked = |name: &str| {
+        s.sent
+            .iter()
+            .filter(|m| matches!(m, apm::MavMessage::PARAM_REQUEST_READ(r) if r.param_id.to_str().ok() == Some(name)))
+            .count()
+    };
+    assert!(asked("ROLL_LIMIT_DEG") >= 2 && asked("LIM_ROLL_CD") >= 2);
+}
+
+#[test]
+fn old_parameter_names_in_centidegrees_give_the_same_envelope() {
+    let mut s = Script::new();
+    s.ap_params = vec![
+        ("LIM_ROLL_CD", 3000.0),
+        ("LIM_PITCH_MAX", 2000.0),
+        ("LIM_PITCH_MIN", -1500.0),
+        ("ARSPD_FBW_MIN", 9.0),
+        ("TRIM_ARSPD_CM", 1200.0),
+    ];
+    s.airspeed_mps = 12.0;
+    let s = s.ready(1.0);
+    let e = *s.core.envelope();
+    assert_eq!(e.bank_max_deg, 30.0);
+    assert_eq!((e.pitch_min_deg, e.pitch_max_deg), (-15.0, 20.0));
+    assert_eq!(e.v_min_mps, 9.0);
+    assert_eq!(e.v_cruise_mps, Some(12.0));
+    assert!(s.core.engaged(), "{:?}", s.core.engagement());
+}
+
+#[test]
+fn plans_and_setpoints_stay_inside_the_autopilot_limits() {
+    let mut s = Script::new();
+    s.ap_params = ARDUPLANE_LIMITS.to_vec();
+    s.ap_params[0].1 = 20.0; // ROLL_LIMIT_DEG
+    s.ap_params[2].1 = -5.0; // PTCH_LIM_MIN_DEG
+    s.ap_params[5].1 = 40.0; // THR_MAX
+    let mut s = s.ready(1.0);
+    assert!(s.core.engaged());
+    // Pulled below the plan's height: the tracker asks for more than the limits allow.
+    s.h_m = 24.0;
+    s.clear();
+    s.fly(3.0);
+    let mut n = 0;
+    for m in &s.sent {
+        if let apm::MavMessage::SET_ATTITUDE_TARGET(a) = m {
+            let (r, p, _) = crate::runtime::mav::euler_from_quaternion(a.q).unwrap();
+            assert!(r.abs() <= 20f64.to_radians() + 1e-4, "roll {r}");
+            assert!(p >= (-5f64).to_radians() - 1e-4, "pitch {p}");
+            assert!(a.thrust <= 0.4 + 1e-6, "thrust {}", a.thrust);
+            n += 1;
+        }
+    }
+    assert!(n > 10);
+    // A plan request made now is for the aircraft inside those limits.
+    s.param_set("DS_HMIN", 1.2);
+    s.fly(6.0);
+    let r = s.requests.last().expect("a plan request");
+    assert!(r.aircraft.bank_max_deg <= 20.0);
+    assert!(r.aircraft.thrust_max_n <= 0.4 * options().aircraft.thrust_max_n + 1e-9);
+    assert!(s
+        .core
+        .summary()
+        .events
+        .iter()
+        .any(|e| e.starts_with("envelope: bank 20 deg")));
+}
+
+#[test]
+fn limits_are_read_again_before_engaging() {
+    let mut s = Script::new();
+    s.mode = PLANE_MODE_LOITER;
+    let mut s = s.ready(super::limits::MAX_AGE_S + 5.0);
+    assert!(!s.core.engaged());
+    s.clear();
+    s.mode = PLANE_MODE_GUIDED;
+    s.fly(1.5);
+    assert!(s.core.engaged(), "{:?}", s.core.engagement());
+    let first_request = s
+        .sent
+        .iter()
+        .position(|m| matches!(m, apm::MavMessage::PARAM_REQUEST_READ(_)));
+    let engaged_at = s
+        .sent
+        .iter()
+        .position(|m| matches!(m, apm::MavMessage::STATUSTEXT(t) if t.text.to_str().unwrap_or("").starts_with("DS engaged")));
+    assert!(
+        matches!((first_request, engaged_at), (Some(a), Some(b)) if a < b),
+        "{first_request:?} {engaged_at:?}"
     );
 }

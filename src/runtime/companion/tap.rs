@@ -2,7 +2,7 @@
 //! the benchmark and the end-to-end tests: it forwards every datagram both ways, records
 //! what passed with wall-clock times (to measure reaction times at the link), can inject
 //! frames in either direction (a ground station's commands, a NaN wind sample, garbage) and
-//! can cut the link.
+//! can cut the link or drop chosen message types from the autopilot (a missing input).
 //!
 //! The two relay threads never wait for a reader: a received datagram is forwarded first and
 //! then handed, raw and time-stamped, to an unbounded channel. Frames are decoded into the
@@ -52,6 +52,8 @@ struct Inner {
     cut: AtomicBool,
     stop: AtomicBool,
     record: AtomicBool,
+    /// Message ids from the autopilot that are not forwarded.
+    drop_ids: Mutex<Vec<u32>>,
 }
 
 /// The tap; dropping it stops its threads.
@@ -98,6 +100,7 @@ impl Tap {
             cut: AtomicBool::new(false),
             stop: AtomicBool::new(false),
             record: AtomicBool::new(true),
+            drop_ids: Mutex::new(Vec::new()),
         });
         let a = inner.clone();
         let t1 = std::thread::spawn(move || {
@@ -124,8 +127,17 @@ impl Tap {
                         continue;
                     }
                     let at = Instant::now();
-                    b.to_companion(&buf[..n]);
-                    b.note(at, &buf[..n], false);
+                    match b.filtered(&buf[..n]) {
+                        Some(kept) if kept.is_empty() => {}
+                        Some(kept) => {
+                            b.to_companion(&kept);
+                            b.note(at, &kept, false);
+                        }
+                        None => {
+                            b.to_companion(&buf[..n]);
+                            b.note(at, &buf[..n], false);
+                        }
+                    }
                 }
             }
         });
@@ -133,6 +145,14 @@ impl Tap {
             inner,
             threads: vec![t1, t2],
         })
+    }
+
+    /// Stop forwarding these message ids from the autopilot to the companion (empty: forward
+    /// everything again).
+    pub fn set_drop(&self, ids: &[u32]) {
+        if let Ok(mut d) = self.inner.drop_ids.lock() {
+            *d = ids.to_vec();
+        }
     }
 
     /// The port the companion should `udpout` to.
@@ -236,6 +256,23 @@ impl Tap {
 }
 
 impl Inner {
+    /// The datagram without the frames of dropped message ids (None: nothing to drop).
+    fn filtered(&self, buf: &[u8]) -> Option<Vec<u8>> {
+        let ids = self.drop_ids.lock().ok()?.clone();
+        if ids.is_empty() {
+            return None;
+        }
+        let mut out = Vec::with_capacity(buf.len());
+        for f in crate::runtime::mav::parse_datagram(buf) {
+            if let FrameResult::Message { msg, bytes, .. } = f {
+                if !ids.contains(&msg.message_id()) {
+                    out.extend_from_slice(&bytes);
+                }
+            }
+        }
+        Some(out)
+    }
+
     /// Hand a datagram that passed to the readers (a channel send: never waits for them).
     fn note(&self, at: Instant, buf: &[u8], from_companion: bool) {
         if !self.record.load(Ordering::Relaxed) {
