@@ -1031,7 +1031,17 @@ impl Companion {
             &self.thresholds(),
         )?;
         self.force_replan = false;
-        self.planner.pending_reason = Some(why);
+        // Same conditions only when the estimate has not moved at all (within a tenth of the
+        // re-plan thresholds): otherwise the new plan is for new conditions and is flown.
+        let th = self.thresholds();
+        let same = planned
+            .map(|pl| {
+                (current.v_ref_mps - pl.v_ref_mps).abs() <= 0.1 * th.v_ref_mps
+                    && (current.exponent - pl.exponent).abs() <= 0.1 * th.exponent
+                    && !policy::sun_moved(pl.i1_w, current.i1_w, 0.1 * th.sun_frac)
+            })
+            .unwrap_or(false);
+        self.planner.pending_reason = Some(why).filter(|r| !r.same_conditions() || same);
         self.planner.pending_loiter = self.loiter_baseline(&w, &sun, att);
         let with_no_wind = self.planner.no_wind_w.is_none()
             || policy::sun_moved(self.planner.no_wind_i1, i1, self.params.get(Param::RpSun));
