@@ -1,6 +1,7 @@
 //! `dynsoar companion --check` against `dynsoar-sitl`: every pre-engage check passes on the
 //! full link; with VFR_HUD dropped by the tap (no airspeed) the airspeed check fails, the
 //! command exits non-zero, and it never steered either way.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 mod companion_common;
 

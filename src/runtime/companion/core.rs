@@ -1137,13 +1137,27 @@ impl Companion {
                 self.summary.loiter_w = loiter_w.or(self.summary.loiter_w);
                 self.summary.no_wind_w = p.no_wind_power_w.or(self.summary.no_wind_w);
                 let min_gain = self.params.get(Param::GainMin);
-                let held = self.plan.as_ref().map(|q| q.avg_net_power_w);
-                match policy::judge_plan(p.avg_net_power_w, baseline, held, reason, min_gain) {
+                // The held plan's baseline of the same kind as the new one's (the loiter, else
+                // the no-wind figure), so the two are compared in the same conditions.
+                let held_loiter_w = self.planner.held_loiter.map(|l| l.avg_net_power_w);
+                let held = self.plan.as_ref().map(|q| policy::Figures {
+                    power_w: q.avg_net_power_w,
+                    baseline_w: match (loiter_w, held_loiter_w) {
+                        (Some(_), Some(h)) => Some(h),
+                        (None, None) => q.no_wind_power_w,
+                        _ => None,
+                    },
+                });
+                let new = policy::Figures {
+                    power_w: p.avg_net_power_w,
+                    baseline_w: baseline,
+                };
+                match policy::judge_plan(&new, held.as_ref(), reason, min_gain) {
                     PlanDecision::KeepCurrent { new_w, current_w } => {
                         self.summary.kept_plans += 1;
                         self.status(
                             apm::MavSeverity::MAV_SEVERITY_INFO,
-                            &format!("re-plan {new_w:.1}W < flown {current_w:.1}W: kept"),
+                            &format!("re-plan {new_w:.1}W < flown {current_w:.1}W here: kept"),
                         );
                         return;
                     }
@@ -1368,11 +1382,12 @@ impl Companion {
         for l in Limit::ALL {
             let names: Vec<&str> = l.names().iter().map(|(n, _)| *n).collect();
             match self.limits.get(l) {
+                // Shortest form of the f32 the autopilot sent (7.8, not 7.800000190734863).
                 Some(r) => add(
                     l.label(),
                     true,
                     l.required(),
-                    format!("{} = {}", r.name, r.value),
+                    format!("{} = {}", r.name, r.value as f32),
                 ),
                 None if l.required() => add(
                     l.label(),
@@ -1384,7 +1399,20 @@ impl Companion {
                     l.label(),
                     true,
                     false,
-                    format!("not answered ({}): assumed unlimited", names.join(" or ")),
+                    format!(
+                        "not answered ({}): {}",
+                        names.join(" or "),
+                        match l {
+                            Limit::ThrottleMax => "assumed 100 %".to_string(),
+                            Limit::LoiterRadius => format!(
+                                "assumed {DEFAULT_LOITER_RADIUS_M:.0} m clockwise"
+                            ),
+                            Limit::AirspeedCruise => {
+                                "loiter baseline at the airspeed seen".to_string()
+                            }
+                            _ => "assumed unlimited".to_string(),
+                        }
+                    ),
                 ),
             }
         }

@@ -149,6 +149,23 @@ pub const GAIN_HYSTERESIS_W: f64 = 1.0;
 /// by more than this, W (solver noise).
 pub const SAME_CONDITIONS_TOLERANCE_W: f64 = 0.05;
 
+/// A plan's figures as judged: its average net power and the baseline (what the aircraft
+/// does when the companion does nothing) in the conditions it was made for, W.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Figures {
+    /// Average net power of the plan, W.
+    pub power_w: f64,
+    /// The baseline in the same conditions, W (None: none computed).
+    pub baseline_w: Option<f64>,
+}
+
+impl Figures {
+    /// Gain over the baseline, W.
+    pub fn gain_w(&self) -> Option<f64> {
+        self.baseline_w.map(|b| self.power_w - b)
+    }
+}
+
 /// What to do with a converged plan.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum PlanDecision {
@@ -161,7 +178,7 @@ pub enum PlanDecision {
     KeepCurrent {
         /// The new plan's average net power, W.
         new_w: f64,
-        /// The held plan's, W.
+        /// The held plan's, carried to the new plan's conditions, W.
         current_w: f64,
     },
     /// Dynamic soaring gains nothing here (or there is no baseline to tell).
@@ -173,30 +190,49 @@ pub enum PlanDecision {
     },
 }
 
-/// Decide on a converged plan of average net power `new_w` against `baseline_w` (what the
-/// aircraft does when the companion does nothing), with `held_w` the power of the plan held
-/// now (None: none), `reason` why the plan was requested and `min_gain_w` = `DS_GAINMIN`.
+/// The held plan's power carried to the conditions of a new plan, W: the conditions a
+/// periodic re-plan is made for are never exactly those of the held plan (the sun moves, the
+/// estimate of the wind moves within the re-plan thresholds), and what they change moves the
+/// baseline too. With both baselines known, the held power is shifted by the baseline's
+/// change (first order: the held plan's figure is as sensitive to the drift as the baseline),
+/// so a re-plan is compared with the held plan in the same conditions, not with a figure of
+/// earlier ones. Without both, the held power as it is.
+pub fn held_in_new_conditions_w(new: &Figures, held: &Figures) -> f64 {
+    match (new.baseline_w, held.baseline_w) {
+        (Some(bn), Some(bh)) if bn.is_finite() && bh.is_finite() => held.power_w + (bn - bh),
+        _ => held.power_w,
+    }
+}
+
+/// Decide on a converged plan `new` (its power and its baseline), with `held` the figures of
+/// the plan held now (None: none), `reason` why the plan was requested (None: its conditions
+/// are not the held plan's) and `min_gain_w` = `DS_GAINMIN`.
 pub fn judge_plan(
-    new_w: f64,
-    baseline_w: Option<f64>,
-    held_w: Option<f64>,
+    new: &Figures,
+    held: Option<&Figures>,
     reason: Option<ReplanReason>,
     min_gain_w: f64,
 ) -> PlanDecision {
-    if let (Some(cur), Some(r)) = (held_w, reason) {
-        if r.same_conditions() && !(new_w >= cur - SAME_CONDITIONS_TOLERANCE_W) {
+    let new_w = new.power_w;
+    if let (Some(h), Some(r)) = (held, reason) {
+        let cur = held_in_new_conditions_w(new, h);
+        // NaN on either side is "not shown to be as good": the held plan stays.
+        let as_good = new_w
+            .partial_cmp(&(cur - SAME_CONDITIONS_TOLERANCE_W))
+            .is_some_and(|o| o.is_ge());
+        if r.same_conditions() && !as_good {
             return PlanDecision::KeepCurrent {
                 new_w,
                 current_w: cur,
             };
         }
     }
-    let threshold_w = if held_w.is_some() {
+    let threshold_w = if held.is_some() {
         min_gain_w - GAIN_HYSTERESIS_W
     } else {
         min_gain_w
     };
-    match baseline_w {
+    match new.baseline_w {
         Some(b) if new_w.is_finite() && b.is_finite() && new_w - b >= threshold_w => {
             PlanDecision::Fly { gain_w: new_w - b }
         }
@@ -215,45 +251,54 @@ pub fn judge_plan(
 mod tests {
     use super::*;
 
+    fn fig(power_w: f64, baseline_w: f64) -> Figures {
+        Figures {
+            power_w,
+            baseline_w: Some(baseline_w),
+        }
+    }
+
     #[test]
     fn re_plan_noise_around_the_threshold_neither_engages_nor_drops_the_plan_each_time() {
         let min = 0.5;
+        let first = Some(ReplanReason::FirstPlan);
         // Without a plan the full threshold is needed.
         assert!(matches!(
-            judge_plan(10.3, Some(10.0), None, Some(ReplanReason::FirstPlan), min),
+            judge_plan(&fig(10.3, 10.0), None, first, min),
             PlanDecision::NoGain { .. }
         ));
         assert!(matches!(
-            judge_plan(10.6, Some(10.0), None, Some(ReplanReason::FirstPlan), min),
+            judge_plan(&fig(10.6, 10.0), None, first, min),
             PlanDecision::Fly { .. }
         ));
         // Held: a re-plan for new wind that gains 0.3 W keeps flying (inside the band) ...
-        let wind = ReplanReason::WindSpeed { from: 8.0, to: 8.5 };
+        let wind = Some(ReplanReason::WindSpeed { from: 8.0, to: 8.5 });
+        let held = fig(10.6, 10.0);
         assert!(matches!(
-            judge_plan(10.3, Some(10.0), Some(10.6), Some(wind), min),
+            judge_plan(&fig(10.3, 10.0), Some(&held), wind, min),
             PlanDecision::Fly { .. }
         ));
         // ... one below the band stops.
         assert!(matches!(
-            judge_plan(9.4, Some(10.0), Some(10.6), Some(wind), min),
+            judge_plan(&fig(9.4, 10.0), Some(&held), wind, min),
             PlanDecision::NoGain { .. }
         ));
         // No baseline: nothing to beat.
+        let bare = Figures {
+            power_w: 10.0,
+            baseline_w: None,
+        };
         assert!(matches!(
-            judge_plan(10.0, None, None, None, min),
+            judge_plan(&bare, None, None, min),
             PlanDecision::NoGain { gain_w: None, .. }
         ));
     }
 
     #[test]
     fn a_worse_re_plan_for_the_same_conditions_never_replaces_the_flown_plan() {
-        let d = judge_plan(
-            11.0,
-            Some(5.0),
-            Some(12.0),
-            Some(ReplanReason::Periodic),
-            0.5,
-        );
+        let periodic = Some(ReplanReason::Periodic);
+        let held = fig(12.0, 5.0);
+        let d = judge_plan(&fig(11.0, 5.0), Some(&held), periodic, 0.5);
         assert_eq!(
             d,
             PlanDecision::KeepCurrent {
@@ -264,30 +309,52 @@ mod tests {
         // Better, equal or within the tolerance: flown.
         for w in [12.5, 12.0, 11.97] {
             assert!(matches!(
-                judge_plan(w, Some(5.0), Some(12.0), Some(ReplanReason::Periodic), 0.5),
+                judge_plan(&fig(w, 5.0), Some(&held), periodic, 0.5),
                 PlanDecision::Fly { .. }
             ));
         }
         // New conditions: the old figure is for other conditions, the new plan is flown.
-        let sun = ReplanReason::Sun {
+        let sun = Some(ReplanReason::Sun {
             from: 90.0,
             to: 60.0,
-        };
+        });
         assert!(matches!(
-            judge_plan(11.0, Some(5.0), Some(12.0), Some(sun), 0.5),
+            judge_plan(&fig(11.0, 5.0), Some(&held), sun, 0.5),
             PlanDecision::Fly { .. }
         ));
         // A NaN plan never replaces one.
         assert!(matches!(
-            judge_plan(
-                f64::NAN,
-                Some(5.0),
-                Some(12.0),
-                Some(ReplanReason::Periodic),
-                0.5
-            ),
+            judge_plan(&fig(f64::NAN, 5.0), Some(&held), periodic, 0.5),
             PlanDecision::KeepCurrent { .. }
         ));
+    }
+
+    #[test]
+    fn a_re_plan_at_dusk_is_compared_with_the_flown_plan_in_its_own_conditions() {
+        // The figures of a dusk flight: the sun sinks within the re-plan thresholds, so every
+        // periodic re-plan is for "the same" conditions, yet each is a little lower than the
+        // plan flown (49.3 W, made when the loiter gave 0.1 W) because the loiter, the same
+        // sky, lost more. They are the better plans now and are flown.
+        let periodic = Some(ReplanReason::Periodic);
+        let held = fig(49.3, 0.1);
+        for (new_w, loiter_w) in [(49.1, -0.2), (48.9, -0.5), (48.7, -0.8)] {
+            let d = judge_plan(&fig(new_w, loiter_w), Some(&held), periodic, 0.5);
+            assert!(matches!(d, PlanDecision::Fly { .. }), "{new_w}: {d:?}");
+        }
+        // The same sky (the same baseline) and a worse optimum: kept.
+        assert!(matches!(
+            judge_plan(&fig(48.9, 0.1), Some(&held), periodic, 0.5),
+            PlanDecision::KeepCurrent { .. }
+        ));
+        // The held plan carried to the new conditions, and as it is without a baseline.
+        assert!((held_in_new_conditions_w(&fig(48.9, -0.5), &held) - 48.7).abs() < 1e-12);
+        let bare = Figures {
+            power_w: 48.9,
+            baseline_w: None,
+        };
+        assert_eq!(held_in_new_conditions_w(&bare, &held), 49.3);
+        let nan = fig(48.9, f64::NAN);
+        assert_eq!(held_in_new_conditions_w(&nan, &held), 49.3);
     }
 
     const TH: Thresholds = Thresholds {
