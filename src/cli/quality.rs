@@ -222,7 +222,7 @@ struct Slot {
 fn search(a: SearchArgs) -> anyhow::Result<()> {
     let t0 = Instant::now();
     let ac = aircraft::load_or_default(None)?;
-    let comp = CompanionSettings::from_file(&companion::load_or_default(None)?);
+    let comp = companion::load_or_default(None)?.cycle_settings();
     let earlier = match &a.from {
         Some(p) => Some(read_data(p)?),
         None => None,
@@ -257,7 +257,7 @@ fn search(a: SearchArgs) -> anyhow::Result<()> {
     let mut slots: Vec<Slot> = Vec::with_capacity(2 * n);
     for with_wind in [true, false] {
         for c in &cases {
-            let p = c.problem(&ac, &comp);
+            let p = c.problem(&ac.aircraft(), &comp);
             slots.push(Slot {
                 problem: if with_wind { p } else { p.without_wind() },
                 best: None,
@@ -607,7 +607,7 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
     let data = read_data(&a.data)?;
     let ac = aircraft::load_or_default(None)?;
     let file = companion::load_or_default(None)?;
-    let comp = CompanionSettings::from_file(&file);
+    let comp = file.cycle_settings();
     if comp != data.companion {
         bail!(
             "{}: made for companion settings {:?}, the current ones are {:?}; regenerate it",
@@ -627,7 +627,7 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
                 let e = data.cases.iter().find(|e| e.condition == *c);
                 let (ds, no_ds) = match c.settings {
                     SettingsKind::Paper => {
-                        let p = c.problem(&ac, &comp);
+                        let p = c.problem(&ac.aircraft(), &comp);
                         (production_paper(&p), production_paper(&p.without_wind()))
                     }
                     SettingsKind::Companion => production_companion(c, &ac, &comp, &file),
@@ -755,7 +755,9 @@ fn problem_of(
 ) -> Option<(usize, bool, CycleProblem)> {
     let (case, which) = id.rsplit_once('/')?;
     let i = data.cases.iter().position(|e| e.condition.id == case)?;
-    let p = data.cases[i].condition.problem(ac, &data.companion);
+    let p = data.cases[i]
+        .condition
+        .problem(&ac.aircraft(), &data.companion);
     match which {
         "ds" => Some((i, true, p)),
         "no_ds" => Some((i, false, p.without_wind())),

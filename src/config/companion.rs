@@ -5,6 +5,7 @@
 //! parameter file named in `[params]` and, once set there, override this file.
 
 use super::{read_toml, Checker, ConfigError};
+use crate::optim::quality::CompanionSettings;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -245,6 +246,19 @@ impl Default for TlogFile {
 }
 
 impl CompanionFile {
+    /// The planner settings that shape the companion's cycle problem: its `M`, its
+    /// control-smoothness weight and its wingtip clearance `h_min + h_margin + plan_clearance`
+    /// (m), as the quality set's `companion` cases pose them.
+    pub fn cycle_settings(&self) -> CompanionSettings {
+        CompanionSettings {
+            nodes: self.planner.nodes,
+            control_rate_weight_w: self.planner.control_rate_weight_w,
+            h_clearance_m: self.envelope.h_min_m
+                + self.envelope.h_margin_m
+                + self.envelope.plan_clearance_m,
+        }
+    }
+
     /// Check every value against its range.
     pub fn validate(&self, path: &Path) -> Result<(), ConfigError> {
         let c = Checker::new(path);
@@ -456,5 +470,17 @@ mod tests {
         let bad = DEFAULT_TOML.replace("forgetting = 0.997", "forgetting = 1.5");
         let e = from_str("x.toml", &bad).unwrap_err().to_string();
         assert!(e.contains("estimator.forgetting"), "{e}");
+    }
+    #[test]
+    fn the_cycle_settings_stack_the_clearances() {
+        let mut f = load_or_default(None).unwrap();
+        f.envelope.h_min_m = 1.0;
+        f.envelope.h_margin_m = 0.5;
+        f.envelope.plan_clearance_m = 2.0;
+        f.planner.nodes = 32;
+        f.planner.control_rate_weight_w = 7.0;
+        let c = f.cycle_settings();
+        assert_eq!((c.nodes, c.control_rate_weight_w), (32, 7.0));
+        assert_eq!(c.h_clearance_m, 3.5);
     }
 }

@@ -442,15 +442,11 @@ mod tests {
             h_ref_m: 40.0,
             exponent: 0.25,
         });
-        let ac = crate::config::aircraft::from_str(
-            "aircraft",
-            crate::config::aircraft::PAPER_GLIDER_TOML,
-        )
-        .unwrap();
-        let ocp = super::super::OcpSettings::for_aircraft(&ac.aircraft());
+        let ac = crate::physics::dynamics::Aircraft::paper();
+        let ocp = super::super::OcpSettings::for_aircraft(&ac);
         let sun = crate::physics::sun::paper_sun(45.0, 180.0, 18.0);
-        let p1 = super::super::problem_with_sun(ac.aircraft(), w1, &sun, 1.0, ocp.clone());
-        let p2 = super::super::problem_with_sun(ac.aircraft(), w2, &sun, 1.0, ocp);
+        let p1 = super::super::problem_with_sun(ac, w1, &sun, 1.0, ocp.clone());
+        let p2 = super::super::problem_with_sun(ac, w2, &sun, 1.0, ocp);
         let (k1, k2) = (Key::of(&p1), Key::of(&p2));
         assert!(k1.distance(&k2) < 1e-6, "{k1:?} {k2:?}");
         assert!((k1.exponent - 0.25).abs() < 1e-6 && (k1.v20_mps - 8.0).abs() < 1e-6);

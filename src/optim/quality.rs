@@ -9,8 +9,9 @@
 //!   --tf-max 40` poses them;
 //! - `paper`: [`PAPER_CASES`] further conditions at the paper's settings;
 //! - `companion`: [`COMPANION_CASES`] conditions at the companion's own settings (its `M`,
-//!   control-smoothness weight and wingtip clearance `h_min + h_margin + plan_clearance`, from
-//!   `params/companion/default.toml`).
+//!   control-smoothness weight and wingtip clearance `h_min + h_margin + plan_clearance`,
+//!   [`CompanionSettings`]; the parameter file `params/companion/default.toml` gives them, read
+//!   by `config::companion`).
 //!
 //! The `paper` and `companion` cases take the solar hour round-robin from [`HOURS`] (morning,
 //! evening and night hours dense) and the day, latitude (both hemispheres), `V_R` 3-12 m/s,
@@ -21,8 +22,7 @@
 //! smoothing, `h_min = 1 m`, `T_max = 30 N`, `V_min = 7.7929 m/s`, `t_f` in 4-40 s.
 
 use super::{problem_with_sun, CycleProblem, CycleSolution, OcpSettings};
-use crate::config::aircraft::AircraftFile;
-use crate::physics::dynamics::{Control, State};
+use crate::physics::dynamics::{Aircraft, Control, State};
 use crate::physics::sun::paper_sun;
 use crate::physics::wind::{WindField, WindProfile};
 use serde::{Deserialize, Serialize};
@@ -69,17 +69,6 @@ pub struct CompanionSettings {
     pub control_rate_weight_w: f64,
     /// Wingtip clearance of eq. 36: `h_min + h_margin + plan_clearance`, m.
     pub h_clearance_m: f64,
-}
-
-impl CompanionSettings {
-    /// From the companion's parameter file.
-    pub fn from_file(c: &crate::config::companion::CompanionFile) -> Self {
-        CompanionSettings {
-            nodes: c.planner.nodes,
-            control_rate_weight_w: c.planner.control_rate_weight_w,
-            h_clearance_m: c.envelope.h_min_m + c.envelope.h_margin_m + c.envelope.plan_clearance_m,
-        }
-    }
 }
 
 /// One condition of the set.
@@ -164,8 +153,8 @@ pub fn conditions() -> Vec<Condition> {
 }
 
 /// The paper's OCP settings for an aircraft (module docs).
-pub fn paper_ocp(ac: &AircraftFile) -> OcpSettings {
-    let mut o = OcpSettings::for_aircraft(&ac.aircraft());
+pub fn paper_ocp(ac: &Aircraft) -> OcpSettings {
+    let mut o = OcpSettings::for_aircraft(ac);
     o.nodes = 100;
     o.h_min_m = 1.0;
     o.thrust_max_n = 30.0;
@@ -177,8 +166,8 @@ pub fn paper_ocp(ac: &AircraftFile) -> OcpSettings {
 }
 
 /// The companion's OCP settings (what its planner poses).
-pub fn companion_ocp(ac: &AircraftFile, c: &CompanionSettings) -> OcpSettings {
-    let mut o = OcpSettings::for_aircraft(&ac.aircraft());
+pub fn companion_ocp(ac: &Aircraft, c: &CompanionSettings) -> OcpSettings {
+    let mut o = OcpSettings::for_aircraft(ac);
     o.nodes = c.nodes;
     o.h_min_m = c.h_clearance_m;
     o.control_rate_weight_w = c.control_rate_weight_w;
@@ -199,13 +188,13 @@ impl Condition {
 
     /// The DS cycle problem of the condition (the paper's sun, eqs. 2-3, unattenuated;
     /// sea-level air). Its no-DS twin is [`CycleProblem::without_wind`].
-    pub fn problem(&self, ac: &AircraftFile, comp: &CompanionSettings) -> CycleProblem {
+    pub fn problem(&self, ac: &Aircraft, comp: &CompanionSettings) -> CycleProblem {
         let ocp = match self.settings {
             SettingsKind::Paper => paper_ocp(ac),
             SettingsKind::Companion => companion_ocp(ac, comp),
         };
         let sun = paper_sun(self.lat_deg, self.day, self.solar_time_h);
-        problem_with_sun(ac.aircraft(), self.wind(), &sun, 1.0, ocp)
+        problem_with_sun(*ac, self.wind(), &sun, 1.0, ocp)
     }
 }
 

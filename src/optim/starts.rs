@@ -447,16 +447,16 @@ fn continuation(
 mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used)]
     use super::*;
-    use crate::config::aircraft;
     use crate::optim::{problem_with_sun, OcpSettings};
+    use crate::physics::dynamics::Aircraft;
     use crate::physics::sun::paper_sun;
     use crate::physics::wind::{WindField, WindProfile};
 
     fn paper() -> CycleProblem {
-        let ac = aircraft::from_str("aircraft", aircraft::PAPER_GLIDER_TOML).unwrap();
-        let ocp = OcpSettings::for_aircraft(&ac.aircraft());
+        let ac = Aircraft::paper();
+        let ocp = OcpSettings::for_aircraft(&ac);
         problem_with_sun(
-            ac.aircraft(),
+            ac,
             WindField::new(WindProfile::PAPER),
             &paper_sun(45.0, 180.0, 18.0),
             1.0,
