@@ -266,10 +266,8 @@ pub fn start_sitl_with(
         .arg("--endpoint")
         .arg(format!("udpout:127.0.0.1:{gcs}"))
         .stdout(std::process::Stdio::null());
-    let err_path = std::env::temp_dir().join(format!(
-        "dynsoar-sitl-{}-{port}.stderr",
-        std::process::id()
-    ));
+    let err_path =
+        std::env::temp_dir().join(format!("dynsoar-sitl-{}-{port}.stderr", std::process::id()));
     let err_file = std::fs::File::create(&err_path).ok();
     let err_path = match err_file {
         Some(f) => {

@@ -1404,9 +1404,8 @@ impl Companion {
                         names.join(" or "),
                         match l {
                             Limit::ThrottleMax => "assumed 100 %".to_string(),
-                            Limit::LoiterRadius => format!(
-                                "assumed {DEFAULT_LOITER_RADIUS_M:.0} m clockwise"
-                            ),
+                            Limit::LoiterRadius =>
+                                format!("assumed {DEFAULT_LOITER_RADIUS_M:.0} m clockwise"),
                             Limit::AirspeedCruise => {
                                 "loiter baseline at the airspeed seen".to_string()
                             }
