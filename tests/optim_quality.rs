@@ -148,7 +148,7 @@ fn the_data_matches_the_set_with_consistent_cycles() {
             .position(|s| s.id == c.id)
             .expect("case of the set");
         assert_eq!(&set[i], c, "{} differs from the set", c.id);
-        assert!(last.map_or(true, |l| i > l), "{} out of order", c.id);
+        assert!(last.is_none_or(|l| i > l), "{} out of order", c.id);
         last = Some(i);
         let p = c.problem(&ac.aircraft(), &comp);
         assert_eq!(e.nodes, p.ocp.nodes);
