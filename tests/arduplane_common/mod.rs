@@ -160,8 +160,23 @@ impl Gcs {
         });
         let (c, s) = (conn.clone(), shared.clone());
         std::thread::spawn(move || {
-            // Ends when ArduPlane closes the socket (EOF) at the end of the session.
-            while let Ok((h, m)) = c.recv() {
+            // Ends when ArduPlane closes the socket (EOF) when it stops; a frame
+            // that does not parse (a CRC error, a message the dialect lacks) is skipped.
+            loop {
+                let (h, m) = match c.recv() {
+                    Ok(r) => r,
+                    Err(mavlink::error::MessageReadError::Io(e))
+                        if !matches!(
+                            e.kind(),
+                            std::io::ErrorKind::Interrupted
+                                | std::io::ErrorKind::WouldBlock
+                                | std::io::ErrorKind::TimedOut
+                        ) =>
+                    {
+                        break
+                    }
+                    Err(_) => continue,
+                };
                 let at = Instant::now();
                 if let Ok(mut t) = s.tlog.lock() {
                     if let Some(t) = t.as_mut() {
