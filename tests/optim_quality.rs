@@ -96,7 +96,10 @@ fn day_180_cases_are_what_the_day_command_solves() {
             with_wind: false,
             ..when
         };
-        same_problem(&c.problem(&ac.aircraft(), &comp).without_wind(), &solver.problem(&dry));
+        same_problem(
+            &c.problem(&ac.aircraft(), &comp).without_wind(),
+            &solver.problem(&dry),
+        );
     }
 }
 
