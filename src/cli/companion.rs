@@ -319,7 +319,7 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
         .clone()
         .unwrap_or_else(|| dynsoar::config::repo_params_dir().join("sitl/paper_dusk.toml"));
     let port = free_udp_port()?;
-    let _sitl = start_sitl(&scenario, args.speedup, port, None)?;
+    let mut sitl = start_sitl(&scenario, args.speedup, port, None)?;
     let tap = Tap::start(format!("127.0.0.1:{port}").parse()?)?;
     let opts = Options {
         connect: format!("udpout:127.0.0.1:{}", tap.companion_port()),
@@ -348,6 +348,10 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
     let mut guided = false;
     while t0.elapsed().as_secs_f64() < args.duration - 0.5 {
         std::thread::sleep(Duration::from_millis(200));
+        if let Some(why) = sitl.exited() {
+            handle.abort();
+            bail!("dynsoar-sitl exited during the flight ({why})");
+        }
         let ev = tap.take();
         if !guided && ev.iter().any(|e| !e.from_companion) {
             tap.set_mode(1, companion::PLANE_MODE_GUIDED);
