@@ -84,6 +84,14 @@ fn check_passes_on_the_full_link_and_fails_without_airspeed() {
     );
     assert!(text.contains("envelope: bank"), "{text}");
     assert!(text.contains("preflight PASSED"), "{text}");
+    // The sensing in use: its own wind triangle, the autopilot's baro height, the MPPT.
+    assert!(
+        line(&text, "wind source").starts_with("PASS")
+            && line(&text, "wind source").contains("measured GPS-air"),
+        "{text}"
+    );
+    assert!(line(&text, "height source").contains("baro"), "{text}");
+    assert!(line(&text, "solar input").contains("MPPT"), "{text}");
 
     let (ok, text, steered) = run_check(&[74]);
     assert!(!ok, "passed without VFR_HUD:\n{text}");
@@ -92,4 +100,10 @@ fn check_passes_on_the_full_link_and_fails_without_airspeed() {
     assert!(line(&text, "VFR_HUD rate").starts_with("FAIL"), "{text}");
     assert!(line(&text, "position").starts_with("PASS"), "{text}");
     assert!(text.contains("preflight FAILED"), "{text}");
+    // Without an airspeed there is no wind triangle: the autopilot's WIND, reported.
+    assert!(
+        line(&text, "wind source").starts_with("warn")
+            && line(&text, "wind source").contains("autopilot WIND"),
+        "{text}"
+    );
 }

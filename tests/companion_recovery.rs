@@ -51,8 +51,10 @@ fn disengaging_in_a_low_dive_recovers_wings_level_then_hands_back() {
     let _g = serial();
     let speedup = 5.0;
     let mut s = Session::dusk_engaged("recovery", speedup, 80.0);
-    // Two cycles flown, then the next steep dive: below 14 m, sinking faster than 6 m/s (held
-    // for 3 s, the target of that moment flies the glider into the ground).
+    // Two cycles flown, then the next steep dive: below 18 m, sinking faster than 6 m/s (held
+    // for 3 s, the target of that moment flies the glider into the ground). Caught early in
+    // the dive: the floor now allows for the baro's error, so the dive bottoms out higher and
+    // a later trigger reaches the companion after the cycle's own pull-up began.
     assert!(
         wait_for(&s.tap, 40.0, |ev| cycles_flown(ev) >= 2.0),
         "{:?}",
@@ -61,7 +63,7 @@ fn disengaging_in_a_low_dive_recovers_wings_level_then_hands_back() {
     let diving = wait_for(
         &s.tap,
         20.0,
-        |ev| matches!(last_position(ev), Some((h, c)) if h < 14.0 && c < -6.0),
+        |ev| matches!(last_position(ev), Some((h, c)) if h < 18.0 && c < -6.0),
     );
     assert!(diving, "no low dive seen: {:?}", tap_texts(&s.tap.events()));
     let (h_dive, climb_dive) = last_position(&s.tap.events()).unwrap();

@@ -34,6 +34,88 @@ pub struct CompanionFile {
     /// Rotation of the session tlogs.
     #[serde(default)]
     pub tlog: TlogFile,
+    /// The height source's accuracy, the floor margin and the safe join height.
+    #[serde(default)]
+    pub height: HeightFile,
+    /// The wind-profile survey.
+    #[serde(default)]
+    pub survey: SurveyFile,
+}
+
+/// What the autopilot's height (GLOBAL_POSITION_INT `relative_alt`) is: what it fuses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AutopilotHeight {
+    /// Barometric (ArduPilot's default `EK3_SRC1_POSZ = 1`).
+    Baro,
+    /// GPS.
+    Gps,
+}
+
+/// `[height]` table: the height above ground and the steering floor.
+///
+/// The steering floor is `DS_HMIN + max(DS_HMARGIN, k_sigma sigma_h + e_track)`, with
+/// `sigma_h` the 1-sigma error of the height in use (the autopilot's, or a valid downward
+/// rangefinder's) and `e_track` the height below the plan observed while engaged.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct HeightFile {
+    /// What the autopilot's height (`relative_alt`) is: `"baro"` or `"gps"`.
+    pub source: AutopilotHeight,
+    /// 1-sigma error of a barometric height over a flight, m. Range 0-50.
+    pub baro_sigma_m: f64,
+    /// 1-sigma vertical GPS error, m. Range 0-50.
+    pub gps_sigma_m: f64,
+    /// Sigmas of height error in the floor margin. Range 0-10.
+    pub k_sigma: f64,
+    /// The approach's guided loiter is never below this height, m. Range 0-500.
+    pub safe_join_m: f64,
+}
+
+impl Default for HeightFile {
+    fn default() -> Self {
+        HeightFile {
+            source: AutopilotHeight::Baro,
+            baro_sigma_m: 1.0,
+            gps_sigma_m: 3.0,
+            k_sigma: 2.0,
+            safe_join_m: 12.0,
+        }
+    }
+}
+
+/// `[survey]` table: when the wind fit cannot identify the profile's shape (too little
+/// height spread), the companion flies down and up through the band a cycle uses, in
+/// GUIDED, before it decides.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SurveyFile {
+    /// Fly a survey when the fit cannot identify the profile.
+    pub enabled: bool,
+    /// Height span surveyed above the floor while there is no plan (with a plan: the
+    /// plan's band), m. Range 4-200.
+    pub span_m: f64,
+    /// Bank of the survey's turn, rad (sign: turn direction, positive right). Range -1-1.
+    pub bank_rad: f64,
+    /// Descent rate through the band, m/s. Range 0.5-10.
+    pub descent_mps: f64,
+    /// Climb rate back through the band, m/s. Range 0.3-10.
+    pub climb_mps: f64,
+    /// Longest survey, s of flight time. Range 10-1800.
+    pub timeout_s: f64,
+}
+
+impl Default for SurveyFile {
+    fn default() -> Self {
+        SurveyFile {
+            enabled: true,
+            span_m: 25.0,
+            bank_rad: 0.35,
+            descent_mps: 2.0,
+            climb_mps: 1.5,
+            timeout_s: 180.0,
+        }
+    }
 }
 
 /// `[link]` table.
@@ -416,6 +498,17 @@ impl CompanionFile {
         c.range("tracker.phase_slew", t.phase_slew, 0.0, 1.0, "")?;
         c.range("tracker.free_roll_cl", t.free_roll_cl, 0.01, 2.0, "")?;
         c.range("tracker.rate_window_s", t.rate_window_s, 0.01, 2.0, " s")?;
+        let h = &self.height;
+        c.range("height.baro_sigma_m", h.baro_sigma_m, 0.0, 50.0, " m")?;
+        c.range("height.gps_sigma_m", h.gps_sigma_m, 0.0, 50.0, " m")?;
+        c.range("height.k_sigma", h.k_sigma, 0.0, 10.0, "")?;
+        c.range("height.safe_join_m", h.safe_join_m, 0.0, 500.0, " m")?;
+        let s = &self.survey;
+        c.range("survey.span_m", s.span_m, 4.0, 200.0, " m")?;
+        c.range("survey.bank_rad", s.bank_rad, -1.0, 1.0, " rad")?;
+        c.range("survey.descent_mps", s.descent_mps, 0.5, 10.0, " m/s")?;
+        c.range("survey.climb_mps", s.climb_mps, 0.3, 10.0, " m/s")?;
+        c.range("survey.timeout_s", s.timeout_s, 10.0, 1800.0, " s")?;
         c.range("tlog.max_file_mb", self.tlog.max_file_mb, 0.0, 1e5, " MiB")?;
         c.range(
             "tlog.keep_files",

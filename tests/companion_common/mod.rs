@@ -115,8 +115,14 @@ pub fn free_port() -> u16 {
         .port()
 }
 
+/// A scenario: a name in `params/sitl/`, or a `.toml` path relative to the repository.
 pub fn scenario(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("params/sitl/{name}.toml"))
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    if name.ends_with(".toml") {
+        root.join(name)
+    } else {
+        root.join(format!("params/sitl/{name}.toml"))
+    }
 }
 
 /// A running SITL + companion.
@@ -192,6 +198,12 @@ impl Session {
     /// The paper's dusk scenario with the companion told to engage, from a copy of the shipped
     /// warm cache; once the vehicle speaks, the tap (as a ground station) selects GUIDED.
     pub fn dusk_engaged(tag: &str, speedup: f64, wall_s: f64) -> Session {
+        Session::engaged_in("paper_dusk", tag, speedup, wall_s)
+    }
+
+    /// [`Session::dusk_engaged`] in another scenario with the paper's dusk wind and sun (the
+    /// shipped warm cache fits it).
+    pub fn engaged_in(scenario: &str, tag: &str, speedup: f64, wall_s: f64) -> Session {
         let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
         let cache = dir.join(format!("warm-{tag}-{}.json", std::process::id()));
         std::fs::copy(
@@ -200,7 +212,7 @@ impl Session {
         )
         .unwrap();
         let s = Session::start(SessionOpts {
-            scenario: "paper_dusk",
+            scenario,
             speedup,
             wall_s,
             companion_args: vec![

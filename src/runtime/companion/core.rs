@@ -2,14 +2,19 @@
 //! messages out. It never reads a clock: every entry point takes the wall time `now` as an
 //! argument, and flight time is derived from the autopilot's `time_boot_ms`.
 
-use super::engagement::{permission, Engagement, Recovery, Tracking, Wait};
-use super::estimator::{self, SolarEstimator, WindEstimator, WindEstimatorSettings};
+use super::engagement::{self, permission, Engagement, Recovery, Tracking, Wait};
+use super::estimator::{self, SolarEstimator};
+use super::height::{self, HeightSettings};
 use super::limits::{AutopilotLimits, Envelope, Limit, DEFAULT_LOITER_RADIUS_M};
 use super::output::{self, Target};
 use super::params::{Param, Params};
 use super::plan::Plan;
 use super::planner::{self, PlanOutcome, PlanRequest, Warm};
 use super::policy::{self, Conditions, PlanDecision, ReplanReason, Thresholds};
+use super::profile_fit::{self, FittedModel, WindEstimator, WindEstimatorSettings};
+use super::response::AttitudeLimits;
+use super::sensing::{FitSample, Sensing, SolarSource};
+use super::survey;
 use super::tracker;
 use super::vehicle::{Input, Stream, VehicleClock, VehicleState};
 use super::{
@@ -42,6 +47,8 @@ struct PlannerState {
     pending_loiter: Option<LoiterPower>,
     /// The loiter baseline of the held plan.
     held_loiter: Option<LoiterPower>,
+    /// The floor margin the running solve was requested with, m.
+    pending_margin_m: Option<f64>,
 }
 
 /// The companion's synchronous core.
@@ -50,6 +57,19 @@ pub struct Companion {
     params: Params,
     wind: WindEstimator,
     solar: SolarEstimator,
+    /// The companion's own measurements: wind triangle, height, response, solar source.
+    sensing: Sensing,
+    /// The profile survey being flown (with [`Engagement::Survey`]).
+    survey: Option<survey::Survey>,
+    /// A survey was flown (done or stopped) since the fit last identified the profile: not
+    /// again until it has.
+    survey_tried: bool,
+    /// The floor margin of the plan held (its wingtip clearance was made for it), m.
+    plan_margin_m: Option<f64>,
+    /// Flight time of the latest input or tick, s.
+    t_s: f64,
+    /// `time_boot_ms` of the last ATTITUDE the measurements took.
+    last_attitude_boot_ms: Option<u32>,
     v: VehicleState,
     clock: VehicleClock,
     plan: Option<Plan>,
@@ -130,6 +150,17 @@ impl Companion {
             0.0,
         );
         let solar = SolarEstimator::new(e.solar_forgetting, e.solar_min_model_w);
+        let hf = &cfg.height;
+        let sensing = Sensing::new(
+            HeightSettings {
+                source: hf.source,
+                baro_sigma_m: hf.baro_sigma_m,
+                gps_sigma_m: hf.gps_sigma_m,
+                k_sigma: hf.k_sigma,
+                ..Default::default()
+            },
+            cfg.tracker.attitude_tau_s,
+        );
         let sysid = if cfg.link.system_id == 0 {
             1
         } else {
@@ -153,6 +184,12 @@ impl Companion {
             params,
             wind,
             solar,
+            sensing,
+            survey: None,
+            survey_tried: false,
+            plan_margin_m: None,
+            t_s: 0.0,
+            last_attitude_boot_ms: None,
             v: VehicleState::new(),
             clock: VehicleClock::default(),
             plan: None,
@@ -240,6 +277,11 @@ impl Companion {
     /// The autopilot's limits read so far.
     pub fn limits(&self) -> &AutopilotLimits {
         &self.limits
+    }
+
+    /// The wind-profile estimate now.
+    pub fn wind_estimate(&self) -> profile_fit::WindEstimate {
+        self.wind.estimate()
     }
 
     /// The vehicle state.
@@ -347,11 +389,21 @@ impl Companion {
             &m,
         );
         let (roll, pitch, thrust) = self.envelope.clip(roll, pitch, thrust);
-        self.push_attitude_target(roll, pitch, thrust, m.yaw_rad);
+        self.push_attitude_target(t, roll, pitch, thrust, m.yaw_rad);
         self.summary.recovery_setpoints += 1;
     }
 
-    fn push_attitude_target(&mut self, roll_rad: f64, pitch_rad: f64, thrust: f64, yaw_rad: f64) {
+    /// Queue one attitude target sent at flight time `t_s` (the response identification
+    /// learns from what was asked for).
+    fn push_attitude_target(
+        &mut self,
+        t_s: f64,
+        roll_rad: f64,
+        pitch_rad: f64,
+        thrust: f64,
+        yaw_rad: f64,
+    ) {
+        self.sensing.on_target(t_s, roll_rad, pitch_rad);
         let m = output::attitude_target(
             self.target(),
             self.seq_boot_ms,
@@ -444,10 +496,49 @@ impl Companion {
             _ => {}
         }
         let t = self.flight_now(now);
+        self.t_s = t;
         match self.v.ingest(msg, t) {
             Input::None => {}
-            Input::Attitude => self.step_control(now),
+            Input::Attitude => {
+                // The measurements take the attitude at its own time stamp, once: a duplicate
+                // or a late frame (a damaged link) would read as an attitude that stopped
+                // moving, a rate limit that is not there.
+                let boot_ms = self.seq_boot_ms;
+                // (A clock far behind the last one is a rebooted autopilot: taken.)
+                let newer = self
+                    .last_attitude_boot_ms
+                    .is_none_or(|b| boot_ms > b || b - boot_ms > 10_000);
+                if let (Some(yaw), true) = (self.v.yaw_rad, newer) {
+                    self.last_attitude_boot_ms = Some(boot_ms);
+                    let fit = self.sensing.on_attitude(
+                        &self.opts.aircraft.aircraft(),
+                        crate::physics::constants::G_MPS2,
+                        boot_ms as f64 * 1e-3,
+                        self.v.roll_rad,
+                        self.v.pitch_rad,
+                        yaw,
+                    );
+                    if let Some(f) = fit {
+                        self.add_wind_sample(&f, now);
+                    }
+                }
+                self.step_control(now)
+            }
+            Input::Airspeed(a) => {
+                if let Some(f) = self.sensing.on_airspeed(t, a) {
+                    self.add_wind_sample(&f, now);
+                }
+            }
             Input::Position => {
+                let rel = self.v.rel_alt_m.unwrap_or(f64::NAN);
+                let fit = self
+                    .sensing
+                    .on_position(t, rel, self.v.alt_msl_m, self.v.v_ned_mps);
+                // Height above ground: the autopilot's, corrected by a valid rangefinder.
+                self.v.h_m = self.sensing.height(t).map(|e| e.h_m).or(self.v.rel_alt_m);
+                if let Some(f) = fit {
+                    self.add_wind_sample(&f, now);
+                }
                 if !self.eng.steering() {
                     if let (Some(h), Some(a)) = (self.v.h_m, self.v.airspeed_mps) {
                         self.loiter_seen = Some((h, a));
@@ -460,8 +551,10 @@ impl Companion {
                 speed_mps,
                 from_rad,
             } => {
-                if self.wind.add(h_m, speed_mps, from_rad) {
-                    self.on_wind_sample(now);
+                // The NED vector the air moves TO (WIND gives the FROM direction).
+                let ned = [-speed_mps * from_rad.cos(), -speed_mps * from_rad.sin()];
+                if ned.iter().all(|c| c.is_finite()) && (0.0..80.0).contains(&speed_mps) {
+                    self.on_autopilot_wind(ned, now);
                 } else {
                     self.reject(format_args!(
                         "WIND speed {speed_mps} direction {} at height {h_m} m",
@@ -470,13 +563,21 @@ impl Companion {
                 }
             }
             Input::WindNed { h_m, n_mps, e_mps } => {
-                if self.wind.add_ned(h_m, n_mps, e_mps) {
-                    self.on_wind_sample(now);
+                if n_mps.is_finite() && e_mps.is_finite() && n_mps.hypot(e_mps) < 80.0 {
+                    self.on_autopilot_wind([n_mps, e_mps], now);
                 } else {
                     self.reject(format_args!("WIND_COV {n_mps} {e_mps} at height {h_m} m"));
                 }
             }
+            Input::Battery(id) => self.sensing.on_battery(t, id),
+            Input::Rangefinder(r) => {
+                self.sensing.on_rangefinder(t, &r);
+                if let Some(e) = self.sensing.height(t) {
+                    self.v.h_m = Some(e.h_m);
+                }
+            }
             Input::Solar(p) => {
+                self.sensing.on_battery(t, 1);
                 if let (Some(sun), Some(yaw)) = (self.sun_now(now), self.v.yaw_rad) {
                     let model = estimator::panel_model_w(
                         &self.opts.aircraft.aircraft(),
@@ -489,6 +590,31 @@ impl Companion {
                 }
             }
             Input::Rejected(what) => self.reject(format_args!("{what}")),
+        }
+    }
+
+    /// One sample for the wind-profile fit (the triangle's, or the autopilot's WIND while
+    /// no triangle is formed).
+    fn add_wind_sample(&mut self, f: &FitSample, now: Instant) {
+        if self
+            .wind
+            .add_weighted(f.h_m, f.speed_mps, f.from_rad, f.weight)
+        {
+            self.on_wind_sample(now);
+        } else {
+            self.reject(format_args!(
+                "wind sample {:.2} m/s at height {:.1} m",
+                f.speed_mps, f.h_m
+            ));
+        }
+    }
+
+    /// The autopilot's WIND (NED vector the air moves TO, m/s): the fallback source of the
+    /// fit and the cross-check of the triangle.
+    fn on_autopilot_wind(&mut self, ned_mps: [f64; 2], now: Instant) {
+        let t = self.flight_now(now);
+        if let Some(f) = self.sensing.on_autopilot_wind(t, ned_mps) {
+            self.add_wind_sample(&f, now);
         }
     }
 
@@ -572,6 +698,12 @@ impl Companion {
             &self.opts.aircraft,
             &self.opts.config.envelope,
         );
+        let e = &self.envelope;
+        self.sensing.set_limits(AttitudeLimits {
+            roll_max_rad: e.bank_max_deg.to_radians().clamp(0.0, 1.5),
+            pitch_min_rad: e.pitch_min_deg.to_radians().clamp(-1.5, 0.0),
+            pitch_max_rad: e.pitch_max_deg.to_radians().clamp(0.0, 1.5),
+        });
         if self.announced == Some(self.envelope) {
             return;
         }
@@ -628,6 +760,12 @@ impl Companion {
             if self.engaged() && mode != PLANE_MODE_GUIDED {
                 self.disengage(&format!("mode {}", plane_mode_name(mode)), t);
             }
+            if self.survey.is_some() && mode != PLANE_MODE_GUIDED {
+                self.end_survey(
+                    &format!("stopped (mode {})", plane_mode_name(mode)),
+                    Engagement::Standby(Wait::Guided(Some(mode))),
+                );
+            }
             self.v.mode = Some(mode);
         }
         self.v.armed = armed;
@@ -659,7 +797,7 @@ impl Companion {
         if !self.engaged() {
             return;
         }
-        let floor = self.params.floor_m();
+        let floor = self.floor_m();
         if let Some(h) = self.v.h_m {
             if h < floor {
                 let t = self.flight_now(now);
@@ -682,20 +820,36 @@ impl Companion {
         }
     }
 
-    /// Lowest height of a pull-out started now ([`tracker::pull_out_height_m`]), m.
+    /// The steering floor `DS_HMIN + margin`, m: the margin of the plan held, else the
+    /// margin now ([`Self::margin_m`]).
+    pub fn floor_m(&self) -> f64 {
+        self.params.get(Param::HMin) + self.plan_margin_m.unwrap_or_else(|| self.margin_m())
+    }
+
+    /// The floor margin now ([`height::floor_margin_m`]): `DS_HMARGIN`, or when larger the
+    /// height source's error and the height below the plan observed while engaged, m.
+    pub fn margin_m(&self) -> f64 {
+        self.sensing
+            .floor_margin_m(self.t_s, self.params.get(Param::HMargin))
+    }
+
+    /// Lowest height of a pull-out started now, integrated through the attitude and lift
+    /// response measured on this aircraft ([`super::response::pull_out_min_height_m`]), m.
     fn pull_out_m(&self, m: &tracker::Measured) -> f64 {
-        tracker::pull_out_height_m(
+        self.sensing.pull_out_m(
             &self.opts.aircraft.aircraft(),
             crate::physics::constants::G_MPS2,
-            self.opts.config.tracker.attitude_tau_s,
-            m,
+            m.h_m,
+            m.airspeed_mps,
+            m.climb_mps,
+            m.roll_rad,
         )
     }
 
     /// Height and predicted pull-out both at least [`ENGAGE_MARGIN_M`] above the floor: where
     /// the companion may engage and where a recovery may end.
     fn clear_of_floor(&self, m: &tracker::Measured) -> bool {
-        let h = self.params.floor_m() + ENGAGE_MARGIN_M;
+        let h = self.floor_m() + ENGAGE_MARGIN_M;
         m.h_m >= h && self.pull_out_m(m) >= h
     }
 
@@ -740,6 +894,10 @@ impl Companion {
     fn step_control(&mut self, now: Instant) {
         let mut tr = match &self.eng {
             Engagement::Engaged(tr) => *tr,
+            Engagement::Survey(_) => {
+                self.step_survey(now);
+                return;
+            }
             _ => {
                 self.step_recovery(now);
                 return;
@@ -806,8 +964,13 @@ impl Companion {
         tr.last_phase_flight_s = t;
         self.eng = Engagement::Engaged(tr);
         self.last_sp = Some(sp);
+        // The tracking error of the cycle itself: not the join's transient (the join accepts
+        // `join_height_m` off the plan), so from one period after engaging.
+        if t - tr.since_s >= plan.tf_s {
+            self.sensing.on_tracking(t, sp.e_h_m);
+        }
         let (roll, pitch, thrust) = self.envelope.clip(sp.roll_rad, sp.pitch_rad, sp.thrust);
-        self.push_attitude_target(roll, pitch, thrust, m.yaw_rad);
+        self.push_attitude_target(t, roll, pitch, thrust, m.yaw_rad);
         self.summary.setpoints += 1;
     }
 
@@ -838,6 +1001,7 @@ impl Companion {
         {
             self.v.link_up = false;
             self.disengage("autopilot heartbeat lost", t);
+            self.end_survey("stopped (autopilot heartbeat lost)", Engagement::NoLink);
             self.eng = Engagement::NoLink;
             self.status(
                 apm::MavSeverity::MAV_SEVERITY_WARNING,
@@ -875,6 +1039,15 @@ impl Companion {
             self.next_tm_s = t + 1.0 / link.telemetry_rate_hz;
             self.telemetry();
         }
+        self.t_s = t;
+        self.sensing.tick(t);
+        for e in self.sensing.take_events() {
+            self.status(apm::MavSeverity::MAV_SEVERITY_INFO, &e);
+        }
+        if self.wind.estimate().fitted_exponent {
+            // Identified: a later loss of the shape may be surveyed again.
+            self.survey_tried = false;
+        }
         let req = self.maybe_plan(now);
         self.maybe_engage(now);
         req
@@ -889,6 +1062,8 @@ impl Companion {
             (168, l.wind_rate_hz),
             (147, l.battery_rate_hz),
             (2, l.battery_rate_hz),
+            // DISTANCE_SENSOR: a downward rangefinder's height above ground, when fitted.
+            (132, l.state_rate_hz),
         ];
         let t = self.target();
         for (id, hz) in list {
@@ -908,7 +1083,20 @@ impl Companion {
             ("DS_WCONF", w.confidence),
             ("DS_ATTEN", att),
             ("DS_CYCLES", self.cycles as f64),
+            ("DS_WSRC", self.sensing.wind_source().code() as f64),
+            ("DS_WMOD", wind_model_code(&w) as f64),
+            ("DS_PSRC", self.sensing.solar_source().code() as f64),
+            ("DS_HMRG", self.margin_m()),
+            ("DS_FLOOR", self.floor_m()),
+            ("DS_TAU", self.sensing.response().pitch_tau_s),
+            ("DS_KL", self.sensing.response().lift_factor),
         ];
+        if let Some(e) = self.sensing.height(self.t_s) {
+            vals.push(("DS_HSRC", e.source.code() as f64));
+        }
+        if let Some(d) = self.sensing.wind_disagreement_mps() {
+            vals.push(("DS_WDIFF", d));
+        }
         if let Some(p) = &self.plan {
             let tf = p.tf_s;
             vals.extend([
@@ -977,6 +1165,7 @@ impl Companion {
             // DS gains nothing in (almost) still air: say so, do not plan or fly.
             if self.plan.is_some() || !self.planner.said_weak || t - self.weak_msg_flight_s > 30.0 {
                 self.plan = None;
+                self.plan_margin_m = None;
                 self.disengage(&why, t);
                 self.planner.no_gain = Some(why.clone());
                 self.planner.said_weak = true;
@@ -1015,13 +1204,16 @@ impl Companion {
                 exponent,
                 i1_w: pl.i1_w,
                 soc: pl.soc,
+                margin_m: self.plan_margin_m.unwrap_or(f64::NAN),
             }
         });
+        let margin = self.margin_m();
         let current = Conditions {
             v_ref_mps: w.v_ref_mps,
             exponent: w.exponent,
             i1_w: i1,
             soc: self.v.soc,
+            margin_m: margin,
         };
         let why = policy::replan_reason(
             planned.as_ref(),
@@ -1043,6 +1235,7 @@ impl Companion {
             .unwrap_or(false);
         self.planner.pending_reason = Some(why).filter(|r| !r.same_conditions() || same);
         self.planner.pending_loiter = self.loiter_baseline(&w, &sun, att);
+        self.planner.pending_margin_m = Some(margin);
         let with_no_wind = self.planner.no_wind_w.is_none()
             || policy::sun_moved(self.planner.no_wind_i1, i1, self.params.get(Param::RpSun));
         self.planner.busy = true;
@@ -1056,7 +1249,7 @@ impl Companion {
             wind: w.field(),
             sun,
             attenuation: att,
-            h_clearance_m: self.params.floor_m() + env.plan_clearance_m,
+            h_clearance_m: self.params.get(Param::HMin) + margin + env.plan_clearance_m,
             nodes: p.nodes,
             control_rate_weight_w: p.control_rate_weight_w,
             objective: crate::optim::Objective::from_code(self.params.get(Param::Obj))
@@ -1075,7 +1268,7 @@ impl Companion {
     /// height it was seen loitering (else the current one), on its `WP_LOITER_RAD` circle.
     fn loiter_baseline(
         &self,
-        w: &estimator::WindEstimate,
+        w: &profile_fit::WindEstimate,
         sun: &Sun,
         att: f64,
     ) -> Option<LoiterPower> {
@@ -1169,6 +1362,8 @@ impl Companion {
                         self.save_cache();
                         self.disengage("DS gains nothing", t);
                         self.plan = None;
+                        self.plan_margin_m = None;
+                        self.planner.pending_margin_m = None;
                         self.planner.held_loiter = None;
                         let over = if loiter_w.is_some() {
                             "the loiter"
@@ -1193,6 +1388,12 @@ impl Companion {
                 self.planner.no_gain = None;
                 let old_tf = self.plan.as_ref().map(|q| q.tf_s);
                 let new_tf = p.tf_s;
+                // The profile is fitted, and its models compared, over the band this cycle
+                // flies.
+                self.wind.set_band(plan_band_m(&p));
+                if let Some(m) = self.planner.pending_margin_m.take() {
+                    self.plan_margin_m = Some(m);
+                }
                 self.plan = Some(p);
                 if let Engagement::Engaged(tr) = &mut self.eng {
                     // Re-join the new plan at the heading-matched phase nearest to where the
@@ -1251,21 +1452,32 @@ impl Companion {
                 }
                 return;
             }
-            Engagement::NoLink | Engagement::Recovering(_) | Engagement::Survey(_) => return,
+            Engagement::Survey(_) => {
+                if let Some(w) = perm {
+                    self.end_survey("stopped (not allowed)", Engagement::Standby(w));
+                }
+                return;
+            }
+            Engagement::NoLink | Engagement::Recovering(_) => return,
             Engagement::Standby(_) => {}
         }
+        // A profile the fit cannot identify is surveyed before deciding (also when the
+        // plan made with the configured shape gains nothing).
+        let survey = self.survey_needed();
         if let Some(why) = &self.planner.no_gain {
-            self.eng = Engagement::Standby(Wait::NoGain(why.clone()));
-            return;
+            if !(survey && perm.is_none()) {
+                self.eng = Engagement::Standby(Wait::NoGain(why.clone()));
+                return;
+            }
         }
         if let Some(w) = perm {
             self.eng = Engagement::Standby(w);
             return;
         }
-        let Some(plan) = self.plan.as_ref() else {
+        if self.plan.is_none() && !survey {
             self.eng = Engagement::Standby(Wait::Plan);
             return;
-        };
+        }
         if let Some(c) = self.checks(now).into_iter().find(|c| c.required && !c.pass) {
             let why = format!("{}: {}", c.name, c.detail);
             // Rates need a window of samples after the link comes up: only then a refusal.
@@ -1298,7 +1510,7 @@ impl Companion {
         // The margin on the predicted pull-out too, so a join is not undone by the height
         // guard's next check (engage, disengage, engage within milliseconds).
         if !self.clear_of_floor(&m) {
-            let floor = self.params.floor_m() + ENGAGE_MARGIN_M;
+            let floor = self.floor_m() + ENGAGE_MARGIN_M;
             self.eng = Engagement::Standby(Wait::Envelope(format!(
                 "h {:.1} m or its pull-out below {floor:.1} m",
                 m.h_m
@@ -1312,6 +1524,14 @@ impl Companion {
             )));
             return;
         }
+        if survey {
+            self.start_survey(now);
+            return;
+        }
+        let Some(plan) = self.plan.as_ref() else {
+            self.eng = Engagement::Standby(Wait::Plan);
+            return;
+        };
         if let Err(why) = self.wind_ok() {
             self.eng = Engagement::Standby(Wait::Wind(why));
             return;
@@ -1439,7 +1659,7 @@ impl Companion {
                 (Some(la), Some(lo), Some(h)) => {
                     format!(
                         "{la:.5} {lo:.5}, h {h:.1} m ({})",
-                        self.v.height_source.name()
+                        self.height_source_name()
                     )
                 }
                 _ => "no GLOBAL_POSITION_INT".into(),
@@ -1495,12 +1715,274 @@ impl Companion {
             "solar input",
             self.v.solar_w.is_some(),
             false,
-            match self.v.solar_w {
-                Some(w) => format!("BATTERY_STATUS instance 1: {w:.1} W"),
-                None => "no BATTERY_STATUS instance 1: sun model only".into(),
+            match (self.v.solar_w, self.sensing.solar_source()) {
+                (Some(w), _) => format!("MPPT (BATTERY_STATUS instance 1): {w:.1} W"),
+                (None, SolarSource::SunModel) => {
+                    "sun model (no MPPT BATTERY_STATUS instance 1)".into()
+                }
+                (None, _) => "no BATTERY_STATUS instance 1 yet: sun model".into(),
             },
         );
+        let w = self.wind.estimate();
+        let src = self.sensing.wind_source();
+        add(
+            "wind source",
+            src == super::wind_estimate::WindSource::Triangle,
+            false,
+            format!(
+                "{}, {} (V_R {:.1} m/s, p {:.2}, confidence {:.2}){}",
+                src.name(),
+                w.model_name(),
+                w.v_ref_mps,
+                w.exponent,
+                w.confidence,
+                self.sensing
+                    .wind_disagreement_mps()
+                    .map(|d| format!(", autopilot WIND differs by {d:.1} m/s"))
+                    .unwrap_or_default()
+            ),
+        );
+        add(
+            "height source",
+            true,
+            false,
+            match self.sensing.height(t) {
+                Some(e) => format!(
+                    "{} (1-sigma {:.2} m), floor {:.1} m = DS_HMIN {:.1} + margin {:.1} m{}",
+                    e.source.name(),
+                    e.sigma_m,
+                    self.floor_m(),
+                    self.params.get(Param::HMin),
+                    self.floor_m() - self.params.get(Param::HMin),
+                    if self.sensing.rangefinder_present() {
+                        ""
+                    } else {
+                        ", no rangefinder"
+                    }
+                ),
+                None => "no height yet".into(),
+            },
+        );
+        let r = self.sensing.response();
+        add(
+            "response",
+            r.identified,
+            false,
+            format!(
+                "pitch tau {:.2} s, lift factor {:.2} ({})",
+                r.pitch_tau_s,
+                r.lift_factor,
+                if r.identified {
+                    "measured"
+                } else {
+                    "assumed until measured"
+                }
+            ),
+        );
         out
+    }
+
+    /// Name of the height source in use.
+    fn height_source_name(&self) -> &'static str {
+        self.sensing
+            .height(self.t_s)
+            .map(|e| e.source.name())
+            .unwrap_or("none")
+    }
+
+    /// One line: the wind source and model, the height source and margin, the solar input
+    /// and the response in use.
+    pub fn sensing_line(&self) -> String {
+        let w = self.wind.estimate();
+        let r = self.sensing.response();
+        format!(
+            "wind from {} ({}), height {} (floor margin {:.1} m), solar {}, pitch tau {:.2} s ({}), lift factor {:.2}",
+            self.sensing.wind_source().name(),
+            w.model_name(),
+            self.height_source_name(),
+            self.floor_m() - self.params.get(Param::HMin),
+            match self.sensing.solar_source() {
+                SolarSource::Mppt => "MPPT",
+                SolarSource::SunModel => "sun model (no MPPT instance)",
+                SolarSource::Unknown => "not known yet",
+            },
+            r.pitch_tau_s,
+            if r.identified { "measured" } else { "assumed" },
+            r.lift_factor
+        )
+    }
+
+    /// A survey is wanted: enabled, the fit has not identified the profile and none was
+    /// flown since it last did, the strength settled on the estimator's sample count, a wind
+    /// worth soaring in, and a first decision made with the configured shape (a plan, or a
+    /// plan that gains nothing).
+    fn survey_needed(&self) -> bool {
+        let w = self.wind.estimate();
+        self.opts.config.survey.enabled
+            && !self.preflight
+            && !self.survey_tried
+            && !w.fitted_exponent
+            && w.samples >= self.opts.config.estimator.min_samples
+            && (self.plan.is_some() || self.planner.no_gain.is_some())
+            && self.wind_ok().is_ok()
+    }
+
+    /// The band a cycle would use: the plan's heights, or `span_m` above the floor and the
+    /// plan clearance before a plan, m.
+    fn cycle_band_m(&self) -> (f64, f64) {
+        match self.plan.as_ref().and_then(plan_band_m) {
+            Some(b) => b,
+            None => {
+                let lo = self.floor_m() + self.opts.config.envelope.plan_clearance_m;
+                (lo, lo + self.opts.config.survey.span_m)
+            }
+        }
+    }
+
+    fn start_survey(&mut self, now: Instant) {
+        let t = self.flight_now(now);
+        self.survey_tried = true;
+        let band = self.cycle_band_m();
+        let cfg = &self.opts.config.survey;
+        let (v_lo, v_hi) = self.envelope.v_engage_mps;
+        let set = survey::SurveySettings {
+            bank_rad: cfg.bank_rad,
+            descent_mps: cfg.descent_mps,
+            climb_mps: cfg.climb_mps,
+            timeout_s: cfg.timeout_s,
+            // Between the lowest engage speed and cruise, well away from the stall.
+            v_target_mps: self
+                .envelope
+                .v_cruise_mps
+                .unwrap_or(1.5 * v_lo)
+                .clamp(v_lo + 2.0, v_hi.max(v_lo + 2.0)),
+            ..Default::default()
+        };
+        match survey::Survey::new(set, band, self.floor_m()) {
+            Some(sv) => {
+                let (lo, hi) = sv.band_m();
+                self.status(
+                    apm::MavSeverity::MAV_SEVERITY_NOTICE,
+                    &format!("DS survey {lo:.0}-{hi:.0} m: wind profile not identified"),
+                );
+                self.survey = Some(sv);
+                self.eng = Engagement::Survey(engagement::Survey {
+                    since_s: t,
+                    target_h_m: hi,
+                });
+                self.step_survey(now);
+            }
+            None => self.status(
+                apm::MavSeverity::MAV_SEVERITY_WARNING,
+                &format!(
+                    "DS survey: band {:.0}-{:.0} m too thin above the floor",
+                    band.0, band.1
+                ),
+            ),
+        }
+    }
+
+    /// End the survey (no-op when none runs), saying what the fit found, and continue in
+    /// `next`.
+    fn end_survey(&mut self, why: &str, next: Engagement) {
+        let Some(sv) = self.survey.take() else {
+            return;
+        };
+        let since = match &self.eng {
+            Engagement::Survey(s) => s.since_s,
+            _ => self.t_s,
+        };
+        let w = self.wind.estimate();
+        self.status(
+            apm::MavSeverity::MAV_SEVERITY_NOTICE,
+            &format!(
+                "DS survey {why}: {:.0}-{:.0} m, {:.0} s, p {:.2}, conf {:.2}",
+                sv.flown_m.0,
+                sv.flown_m.1,
+                (self.t_s - since).max(0.0),
+                w.exponent,
+                w.confidence
+            ),
+        );
+        self.eng = next;
+        // Decide again with the profile the survey identified.
+        self.force_replan = true;
+        self.planner.last_start_flight_s = None;
+        self.planner.no_gain = None;
+    }
+
+    /// Stream the survey's attitude target (on each ATTITUDE while a survey runs).
+    fn step_survey(&mut self, now: Instant) {
+        if self.survey.is_none() {
+            return;
+        }
+        let t = self.flight_now(now);
+        let Some(m) = self.v.measured() else {
+            self.end_survey("stopped (no state)", Engagement::Standby(Wait::Start));
+            return;
+        };
+        if !self.v.link_up || self.v.mode != Some(PLANE_MODE_GUIDED) {
+            self.end_survey("stopped (not GUIDED)", Engagement::Standby(Wait::Start));
+            return;
+        }
+        let ac = self.opts.aircraft.aircraft();
+        let lim = self.sensing.limits();
+        let limits = survey::SurveyLimits {
+            floor_m: self.floor_m(),
+            v_min_mps: self.envelope.v_engage_mps.0,
+            v_max_mps: self.envelope.v_engage_mps.1,
+            roll_max_rad: lim.roll_max_rad.min(ac.bank_max_rad),
+            pitch_min_rad: lim.pitch_min_rad,
+            pitch_max_rad: lim.pitch_max_rad,
+        };
+        let st = survey::SurveyState {
+            t_s: t,
+            h_m: m.h_m,
+            climb_mps: m.climb_mps,
+            airspeed_mps: m.airspeed_mps,
+            pull_out_m: self.pull_out_m(&m),
+        };
+        let Some(sv) = self.survey.as_mut() else {
+            return;
+        };
+        let step = sv.step(&ac, crate::physics::constants::G_MPS2, &limits, &st);
+        let (lo, hi) = sv.band_m();
+        match step {
+            survey::SurveyStep::Fly {
+                roll_rad,
+                pitch_rad,
+                thrust,
+                leg,
+            } => {
+                if let Engagement::Survey(s) = &mut self.eng {
+                    s.target_h_m = if leg == survey::Leg::Down { lo } else { hi };
+                }
+                let (roll, pitch, thrust) = self.envelope.clip(roll_rad, pitch_rad, thrust);
+                self.push_attitude_target(t, roll, pitch, thrust, m.yaw_rad);
+                self.summary.survey_setpoints += 1;
+            }
+            survey::SurveyStep::Done => {
+                // The autopilot holds the last target until its GUID_TIMEOUT: level it off
+                // (the climb's full throttle would zoom it far above the band).
+                let (roll, pitch, thrust) = survey::level_target(
+                    &ac,
+                    crate::physics::constants::G_MPS2,
+                    m.airspeed_mps,
+                    self.opts.config.survey.bank_rad,
+                );
+                let (roll, pitch, thrust) = self.envelope.clip(roll, pitch, thrust);
+                self.push_attitude_target(t, roll, pitch, thrust, m.yaw_rad);
+                self.end_survey("done", Engagement::Standby(Wait::Start));
+            }
+            survey::SurveyStep::Abort(why) => {
+                // Hand back through the recovery: wings level and a climb.
+                self.end_survey(
+                    &format!("aborted ({why})"),
+                    Engagement::Recovering(Recovery { since_s: t }),
+                );
+                self.summary.recoveries += 1;
+            }
+        }
     }
 
     /// Refuse to engage, saying why (again when the reason changes, or after 30 s).
@@ -1549,7 +2031,8 @@ impl Companion {
         let n = plan.states.len() as f64;
         let h_mean = plan.states.iter().map(|x| x.h_m).sum::<f64>() / n;
         let v_mean = plan.states.iter().map(|x| x.v_mps).sum::<f64>() / n;
-        let h_join = h_mean.max(self.params.floor_m() + 3.0);
+        let h_join =
+            height::approach_height_m(h_mean, self.floor_m(), self.opts.config.height.safe_join_m);
         let radius = (v_mean * plan.tf_s / std::f64::consts::TAU).clamp(10.0, 500.0);
         // psi increasing is clockwise seen from above; DO_REPOSITION param4 != 0 is CCW.
         let ccw = plan.turn_sign < 0.0;
@@ -1589,6 +2072,7 @@ impl Companion {
         s.engaged_s = self.engaged_total_s;
         let w = self.wind.estimate();
         s.wind = Some((w.v_ref_mps, w.exponent, w.confidence));
+        s.sensing = Some(self.sensing_line());
         if let (Some(e0), Some(e1)) = (self.engaged_consumed_j0, self.cycle_start_consumed_j) {
             let n = self.cycles.saturating_sub(self.engaged_cycles0);
             if n > 0 {
@@ -1597,5 +2081,26 @@ impl Companion {
             }
         }
         s
+    }
+}
+
+/// The band of heights a plan flies, m (None for an empty or non-finite plan).
+fn plan_band_m(p: &Plan) -> Option<(f64, f64)> {
+    let lo = p.states.iter().map(|x| x.h_m).fold(f64::INFINITY, f64::min);
+    let hi = p
+        .states
+        .iter()
+        .map(|x| x.h_m)
+        .fold(f64::NEG_INFINITY, f64::max);
+    (lo.is_finite() && hi.is_finite() && hi > lo).then_some((lo, hi))
+}
+
+/// `DS_WMOD`: 0 the configured shape (not identified), 1 a fitted power law, 2 a fitted
+/// log law (flown as its power-law equivalent over the band).
+fn wind_model_code(w: &profile_fit::WindEstimate) -> u8 {
+    match (w.fitted_exponent, w.model) {
+        (false, _) => 0,
+        (true, FittedModel::PowerLaw) => 1,
+        (true, FittedModel::Log { .. }) => 2,
     }
 }

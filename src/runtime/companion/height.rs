@@ -41,14 +41,7 @@ pub const MAX_TILT_RAD: f64 = 0.61;
 /// A rangefinder reading older than this is stale, s.
 pub const RANGEFINDER_STALE_S: f64 = 0.5;
 
-/// What the autopilot's height (GLOBAL_POSITION_INT `relative_alt`) is: what it fuses.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum AutopilotHeight {
-    /// Barometric (ArduPilot's default `EK3_SRC1_POSZ = 1`).
-    Baro,
-    /// GPS.
-    Gps,
-}
+pub use crate::config::companion::AutopilotHeight;
 
 /// The source of the height in use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -96,8 +89,9 @@ pub struct HeightSettings {
     pub rangefinder_sigma_frac: f64,
     /// Time constant of the rangefinder offset, s.
     pub offset_tau_s: f64,
-    /// After the rangefinder stops, its accuracy is kept this long, s (then the
-    /// autopilot source's).
+    /// After the rangefinder stops, the error of the height with its held offset grows
+    /// linearly back to the autopilot source's over this long, s (the offset holds the
+    /// terrain under home and the baro drift, which is slow).
     pub rangefinder_hold_s: f64,
     /// Sigmas of height error in the floor margin.
     pub k_sigma: f64,
@@ -114,7 +108,7 @@ impl Default for HeightSettings {
             rangefinder_sigma_m: 0.05,
             rangefinder_sigma_frac: 0.01,
             offset_tau_s: 1.0,
-            rangefinder_hold_s: 2.0,
+            rangefinder_hold_s: 30.0,
             k_sigma: 2.0,
             tracking_forgetting_per_s: 0.99,
         }
@@ -302,13 +296,19 @@ impl HeightFusion {
                 source: HeightSource::Rangefinder,
             });
         }
-        // Stale: keep the offset; the error grows back to the autopilot source's.
+        // Stale: keep the offset (it holds the terrain under home and the slow baro drift);
+        // the error grows back to the autopilot source's over the hold, and the height counts
+        // as the rangefinder's until then.
         let f =
             ((age - RANGEFINDER_STALE_S) / self.set.rangefinder_hold_s.max(1e-3)).clamp(0.0, 1.0);
         Some(HeightEstimate {
             h_m: rel - off,
             sigma_m: self.last_rf_sigma_m + f * (ap_sigma - self.last_rf_sigma_m).max(0.0),
-            source: ap_src,
+            source: if f < 1.0 {
+                HeightSource::Rangefinder
+            } else {
+                ap_src
+            },
         })
     }
 }
@@ -466,7 +466,10 @@ mod tests {
         // Climbs above the sensor's range: the offset is kept, the accuracy decays.
         f.on_autopilot(60.0 + 2.5);
         assert!(f.on_rangefinder(t, &reading(45.0), 0.0, 0.0).is_err());
-        let later = f.estimate(t + 10.0).unwrap();
+        let held = f.estimate(t + 10.0).unwrap();
+        assert_eq!(held.source, HeightSource::Rangefinder);
+        assert!(held.sigma_m > 0.3 && held.sigma_m < 1.0, "{held:?}");
+        let later = f.estimate(t + 40.0).unwrap();
         assert!((later.h_m - 60.0).abs() < 0.05);
         assert_eq!(later.source, HeightSource::Baro);
         assert!((later.sigma_m - 1.0).abs() < 1e-9);

@@ -24,6 +24,17 @@
 //! a mode change, link/heartbeat loss, low height, `DS_ENABLE = 0` or loss of a valid plan,
 //! with a STATUSTEXT saying why. The autopilot's GUIDED timeout then returns it to its own
 //! loiter.
+//!
+//! # Sensing
+//! The wind profile is fitted ([`profile_fit`]) from the companion's own wind triangle (GPS
+//! velocity minus air velocity, [`wind_estimate`]) at the state rate; the autopilot's WIND
+//! is the fallback and a cross-check ([`sensing`]). While the fit cannot identify the
+//! profile's shape, the companion flies a profile survey in GUIDED ([`survey`]) before it
+//! decides. The floor is `DS_HMIN` plus a margin from the height source's accuracy (a valid
+//! downward rangefinder's when there is one) and the shortfall below the plan observed while
+//! engaged ([`height`]); the pull-out check integrates the attitude and lift response
+//! measured on this aircraft ([`response`]). Without an MPPT BATTERY_STATUS instance the
+//! solar input is the sun model alone.
 
 pub mod core;
 pub mod engagement;
@@ -122,6 +133,8 @@ pub struct Summary {
     pub recoveries: u64,
     /// Recovery setpoints sent (wings level, pull-out and climb).
     pub recovery_setpoints: u64,
+    /// Survey setpoints sent (the wind-profile survey).
+    pub survey_setpoints: u64,
     /// Messages received / undecodable.
     pub received: u64,
     /// Values rejected by checks (non-finite, out of range, stale).
@@ -133,6 +146,9 @@ pub struct Summary {
     pub events_total: u64,
     /// Last wind estimate: V_R, p, confidence.
     pub wind: Option<(f64, f64, f64)>,
+    /// The wind source and model, the height source and floor margin, the solar input and
+    /// the response in use (one line).
+    pub sensing: Option<String>,
     /// Average net power of the autopilot's own loiter in the estimated wind (the baseline of
     /// the decision), W.
     pub loiter_w: Option<f64>,
@@ -192,6 +208,15 @@ pub fn format_summary(s: &Summary) -> String {
     if let Some((vr, p, c)) = s.wind {
         out.push_str(&format!(
             "\nwind estimate V_R {vr:.2} m/s, p {p:.3}, confidence {c:.2}"
+        ));
+    }
+    if let Some(x) = &s.sensing {
+        out.push_str(&format!("\n{x}"));
+    }
+    if s.survey_setpoints > 0 {
+        out.push_str(&format!(
+            "\n{} survey setpoints (wind-profile survey)",
+            s.survey_setpoints
         ));
     }
     if s.loiter_w.is_some() || s.no_wind_w.is_some() {

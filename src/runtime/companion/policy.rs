@@ -12,7 +12,13 @@ pub struct Conditions {
     pub i1_w: f64,
     /// Battery state of charge 0..1 (NaN when unknown).
     pub soc: f64,
+    /// Floor margin above `DS_HMIN` ([`super::height::floor_margin_m`]), m.
+    pub margin_m: f64,
 }
+
+/// A floor margin that grew by more than this since the plan was made re-plans (the plan's
+/// wingtip clearance no longer holds it), m.
+pub const MARGIN_REPLAN_M: f64 = 0.5;
 
 /// Re-plan thresholds (`DS_RP_VR`, `DS_RP_P`, `DS_RP_SUN`, `DS_RP_SOC`, `DS_RP_CYC`).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -64,6 +70,13 @@ pub enum ReplanReason {
         /// Now.
         to: f64,
     },
+    /// The floor margin grew (height source or observed tracking error).
+    FloorMargin {
+        /// Planned for, m.
+        from: f64,
+        /// Now, m.
+        to: f64,
+    },
     /// `DS_RP_CYC` cycles flown on the same plan.
     Periodic,
 }
@@ -85,6 +98,9 @@ impl std::fmt::Display for ReplanReason {
             ReplanReason::Exponent { from, to } => write!(f, "p {from:.3} -> {to:.3}"),
             ReplanReason::Sun { from, to } => write!(f, "I1 {from:.0} -> {to:.0} W"),
             ReplanReason::Battery { from, to } => write!(f, "battery {from:.2} -> {to:.2}"),
+            ReplanReason::FloorMargin { from, to } => {
+                write!(f, "floor margin {from:.1} -> {to:.1} m")
+            }
             ReplanReason::Periodic => write!(f, "periodic"),
         }
     }
@@ -133,6 +149,15 @@ pub fn replan_reason(
         return Some(ReplanReason::Battery {
             from: pl.soc,
             to: now.soc,
+        });
+    }
+    if pl.margin_m.is_finite()
+        && now.margin_m.is_finite()
+        && now.margin_m > pl.margin_m + MARGIN_REPLAN_M
+    {
+        return Some(ReplanReason::FloorMargin {
+            from: pl.margin_m,
+            to: now.margin_m,
         });
     }
     if cycles_since as f64 >= th.cycles {
@@ -369,6 +394,7 @@ mod tests {
         exponent: 0.25,
         i1_w: 100.0,
         soc: 0.8,
+        margin_m: 2.0,
     };
 
     #[test]
@@ -383,6 +409,7 @@ mod tests {
             exponent: 0.27,
             i1_w: 110.0,
             soc: 0.77,
+            margin_m: 2.4,
         };
         assert_eq!(replan_reason(Some(&C), &small, false, 4, &TH), None);
         assert_eq!(
@@ -418,5 +445,13 @@ mod tests {
         // An unknown state of charge never triggers.
         let nan = Conditions { soc: f64::NAN, ..C };
         assert_eq!(replan_reason(Some(&C), &nan, false, 0, &TH), None);
+        // A floor margin that grew beyond MARGIN_REPLAN_M re-plans; one that shrank does not.
+        let m = Conditions { margin_m: 2.6, ..C };
+        assert!(matches!(
+            replan_reason(Some(&C), &m, false, 0, &TH),
+            Some(ReplanReason::FloorMargin { .. })
+        ));
+        let m = Conditions { margin_m: 0.5, ..C };
+        assert_eq!(replan_reason(Some(&C), &m, false, 0, &TH), None);
     }
 }

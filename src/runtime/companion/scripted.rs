@@ -40,6 +40,8 @@ pub struct Script {
     pub with_airspeed: bool,
     /// WIND period, s.
     pub wind_every_s: f64,
+    /// With a downward rangefinder: the ground's height above home under it, m.
+    pub ground_m: Option<f64>,
 }
 
 /// ArduPlane 4.7's limits under their current names.
@@ -64,8 +66,16 @@ const GCS: MavHeader = MavHeader {
     sequence: 0,
 };
 
-/// Options of a scripted core: the shipped settings, `--engage`.
+/// Options of a scripted core: the shipped settings without the profile survey (the
+/// scripts fly one height; [`options_with_survey`] keeps it), `--engage`.
 pub fn options() -> Options {
+    let mut o = options_with_survey();
+    o.config.survey.enabled = false;
+    o
+}
+
+/// Options of a scripted core: the shipped settings, `--engage`.
+pub fn options_with_survey() -> Options {
     Options {
         connect: String::new(),
         aircraft: crate::config::aircraft::load_or_default(None).unwrap(),
@@ -115,6 +125,7 @@ impl Script {
             ap_params: ARDUPLANE_LIMITS.to_vec(),
             with_airspeed: true,
             wind_every_s: 0.1,
+            ground_m: None,
         }
     }
 
@@ -178,9 +189,25 @@ impl Script {
         }));
     }
 
-    /// Position, airspeed and attitude (the state streams), in that order.
+    /// The scripted wind at height `h_m`: eq. 1 with the paper's V_R 8 m/s, H_R 20 m, p 0.25,
+    /// from the north, m/s.
+    pub fn wind_mps(h_m: f64) -> f64 {
+        8.0 * (h_m.max(1.0) / 20.0).powf(0.25)
+    }
+
+    /// Position, airspeed and attitude (the state streams), in that order. The ground
+    /// velocity is the air velocity (the airspeed along the attitude, roll 0.3, pitch 0.05, at
+    /// the angle of attack of the climb rate) plus the scripted wind, so the companion's wind
+    /// triangle measures that wind.
     pub fn state(&mut self) {
         let ms = self.boot_ms();
+        use super::wind_estimate::{air_velocity_ned, alpha_from_vertical_rad, tas_from_eas_mps};
+        // The airspeed is the equivalent one at the altitude, the angle of attack the one
+        // that gives the climb rate with no vertical wind.
+        let tas = tas_from_eas_mps(self.airspeed_mps, self.h_m);
+        let alpha = alpha_from_vertical_rad(tas, 0.3, 0.05, -self.climb_mps);
+        let va = air_velocity_ned(tas, 0.3, 0.05, self.yaw_rad, alpha);
+        let vg = [va[0] - Self::wind_mps(self.h_m), va[1]];
         self.send(apm::MavMessage::GLOBAL_POSITION_INT(
             apm::GLOBAL_POSITION_INT_DATA {
                 time_boot_ms: ms,
@@ -188,6 +215,8 @@ impl Script {
                 lon: 10_000_000,
                 relative_alt: (self.h_m * 1e3) as i32,
                 alt: (self.h_m * 1e3) as i32,
+                vx: (vg[0] * 100.0) as i16,
+                vy: (vg[1] * 100.0) as i16,
                 vz: (-self.climb_mps * 100.0) as i16,
                 ..apm::GLOBAL_POSITION_INT_DATA::DEFAULT
             },
@@ -198,12 +227,39 @@ impl Script {
                 ..apm::VFR_HUD_DATA::DEFAULT
             }));
         }
+        if let Some(g) = self.ground_m {
+            // Slant range along the body's down axis at roll 0.3, pitch 0.05.
+            let d = (self.h_m - g) / (0.3f64.cos() * 0.05f64.cos());
+            self.send(apm::MavMessage::DISTANCE_SENSOR(
+                apm::DISTANCE_SENSOR_DATA {
+                    time_boot_ms: ms,
+                    min_distance: 20,
+                    max_distance: 4000,
+                    current_distance: (d * 100.0).round() as u16,
+                    orientation: apm::MavSensorOrientation::MAV_SENSOR_ROTATION_PITCH_270,
+                    ..apm::DISTANCE_SENSOR_DATA::DEFAULT
+                },
+            ));
+        }
         self.send(apm::MavMessage::ATTITUDE(apm::ATTITUDE_DATA {
             time_boot_ms: ms,
             roll: 0.3,
             pitch: 0.05,
             yaw: self.yaw_rad as f32,
             ..apm::ATTITUDE_DATA::DEFAULT
+        }));
+    }
+
+    /// One BATTERY_STATUS of instance `id` (0: the battery, 1: an MPPT's panel input).
+    pub fn battery(&mut self, id: u8) {
+        let mut v = [u16::MAX; 10];
+        v[0] = 12_000;
+        self.send(apm::MavMessage::BATTERY_STATUS(apm::BATTERY_STATUS_DATA {
+            id,
+            voltages: v,
+            current_battery: 150,
+            battery_remaining: 80,
+            ..apm::BATTERY_STATUS_DATA::DEFAULT
         }));
     }
 
@@ -230,7 +286,7 @@ impl Script {
                 next_wind += self.wind_every_s;
                 self.send(apm::MavMessage::WIND(apm::WIND_DATA {
                     direction: 0.0,
-                    speed: (8.0 * (self.h_m.max(1.0) / 20.0).powf(0.25)) as f32,
+                    speed: Self::wind_mps(self.h_m) as f32,
                     speed_z: 0.0,
                 }));
             }
@@ -279,6 +335,18 @@ impl Script {
         s.plan(circle_plan(5.0));
         s.fly(0.5);
         assert!(s.core.engaged(), "{:?}", s.core.engagement());
+        s
+    }
+
+    /// Link up in GUIDED at 40 m with the survey enabled and a gaining plan made with the
+    /// configured shape, flown at one height long enough for the strength to settle.
+    pub fn loitering_with_survey() -> Script {
+        let mut s = Script::with(options_with_survey());
+        s.h_m = 40.0;
+        s.heartbeat();
+        s.fly(2.5);
+        s.plan(circle_plan(5.0));
+        s.fly(5.0);
         s
     }
 
@@ -707,4 +775,193 @@ fn limits_are_read_again_before_engaging() {
         matches!((first_request, engaged_at), (Some(a), Some(b)) if a < b),
         "{first_request:?} {engaged_at:?}"
     );
+}
+
+#[test]
+fn an_unidentified_profile_is_surveyed_in_guided_and_then_fitted() {
+    use super::engagement::Survey;
+    let mut s = Script::loitering_with_survey();
+    // Loitered at one height: the shape is not identified and its confidence is low.
+    let w = s.core.wind_estimate();
+    assert!(!w.fitted_exponent && w.confidence < 0.5, "{w:?}");
+    assert!(
+        matches!(s.core.engagement(), Engagement::Survey(_)),
+        "{:?} {:?}",
+        s.core.engagement(),
+        s.texts()
+    );
+    assert!(s.texts().iter().any(|t| t.starts_with("DS survey ")));
+    // The aircraft follows the survey: down at 2 m/s toward the bottom, up at 1.5 m/s.
+    let floor = s.core.floor_m();
+    let (mut lo, mut hi, mut t) = (f64::INFINITY, f64::NEG_INFINITY, 0.0);
+    let n0 = s.setpoints();
+    while let Engagement::Survey(Survey { target_h_m, .. }) = *s.core.engagement() {
+        s.climb_mps = if target_h_m < s.h_m - 0.5 { -2.0 } else { 1.5 };
+        s.fly(0.2);
+        lo = lo.min(s.h_m);
+        hi = hi.max(s.h_m);
+        t += 0.2;
+        assert!(t < 200.0, "survey still running: {:?}", s.texts());
+    }
+    s.climb_mps = 0.0;
+    assert!(
+        s.texts().iter().any(|t| t.starts_with("DS survey done")),
+        "{:?}",
+        s.texts()
+    );
+    assert!(s.setpoints() > n0 + 100, "the survey streamed no targets");
+    assert!(lo > floor, "surveyed down to {lo} m, floor {floor} m");
+    assert!(hi - lo > 15.0, "band {lo}-{hi} m");
+    // The survey identified the scripted shape (p = 0.25) with confidence.
+    let w = s.core.wind_estimate();
+    assert!(w.fitted_exponent && w.confidence >= 0.5, "{w:?}");
+    assert!((w.exponent - 0.25).abs() < 0.03, "{w:?}");
+    assert!((w.v_ref_mps - 8.0).abs() < 0.3, "{w:?}");
+    // Not surveyed again while the shape stays identified.
+    s.fly(5.0);
+    assert!(!matches!(s.core.engagement(), Engagement::Survey(_)));
+}
+
+#[test]
+fn a_survey_stops_when_the_pilot_leaves_guided() {
+    let mut s = Script::loitering_with_survey();
+    assert!(matches!(s.core.engagement(), Engagement::Survey(_)));
+    s.mode = PLANE_MODE_LOITER;
+    s.heartbeat();
+    let n = s.setpoints();
+    s.fly(1.0);
+    assert_eq!(s.setpoints(), n, "targets after LOITER");
+    assert!(
+        s.texts()
+            .iter()
+            .any(|t| t.starts_with("DS survey stopped (mode LOITER)")),
+        "{:?}",
+        s.texts()
+    );
+}
+
+#[test]
+fn the_wind_comes_from_the_triangle_and_falls_back_to_the_autopilot_without_airspeed() {
+    let mut s = Script::new();
+    s.heartbeat();
+    s.fly(3.0);
+    assert!(s
+        .texts()
+        .iter()
+        .any(|t| t == "DS wind source: measured GPS-air"));
+    assert!(s
+        .core
+        .sensing_line()
+        .starts_with("wind from measured GPS-air"));
+    let w = s.core.wind_estimate();
+    assert!((w.v_ref_mps - 8.0).abs() < 0.2, "{w:?}");
+    s.with_airspeed = false;
+    s.fly(3.0);
+    assert!(
+        s.texts()
+            .iter()
+            .any(|t| t == "DS wind source: autopilot WIND"),
+        "{:?}",
+        s.texts()
+    );
+}
+
+#[test]
+fn without_an_mppt_instance_the_sun_model_is_used_and_reported() {
+    let mut s = Script::new();
+    s.heartbeat();
+    for _ in 0..16 {
+        s.battery(0);
+        s.fly(0.5);
+    }
+    assert!(
+        s.texts()
+            .iter()
+            .any(|t| t == "DS solar: no MPPT BATTERY_STATUS, sun model"),
+        "{:?}",
+        s.texts()
+    );
+    let now = s.now();
+    let solar = s
+        .core
+        .checks(now)
+        .into_iter()
+        .find(|c| c.name == "solar input")
+        .unwrap();
+    assert!(!solar.pass && !solar.required && solar.detail.starts_with("sun model"));
+    assert!(s.core.sensing_line().contains("solar sun model"));
+    s.battery(1);
+    s.fly(0.1);
+    assert!(s
+        .texts()
+        .iter()
+        .any(|t| t == "DS solar: MPPT input measured"));
+}
+
+#[test]
+fn a_valid_downward_rangefinder_gives_the_height_above_ground_and_a_smaller_floor_margin() {
+    let mut s = Script::new();
+    s.heartbeat();
+    s.fly(2.0);
+    // Baro: DS_HMIN 1 + 2 sigma of 1 m.
+    assert!(
+        (s.core.floor_m() - 3.0).abs() < 1e-9,
+        "{}",
+        s.core.floor_m()
+    );
+    // Ground 0.7 m above home under the aircraft.
+    s.ground_m = Some(0.7);
+    s.fly(6.0);
+    assert!(s
+        .texts()
+        .iter()
+        .any(|t| t.starts_with("DS height: rangefinder")));
+    let h = s.core.vehicle().h_m.unwrap();
+    assert!(
+        (h - (s.h_m - 0.7)).abs() < 0.1,
+        "h {h} m at {} m above home",
+        s.h_m
+    );
+    let margin = s.core.margin_m();
+    assert!(margin < 1.0, "margin {margin} m with a rangefinder");
+    // The rangefinder stops: the autopilot's accuracy returns after its hold.
+    s.ground_m = None;
+    s.fly(10.0);
+    assert!(s.core.margin_m() < 2.0, "{}", s.core.margin_m());
+    s.fly(25.0);
+    assert!(
+        (s.core.margin_m() - 2.0).abs() < 1e-9,
+        "{}",
+        s.core.margin_m()
+    );
+}
+
+#[test]
+fn the_approach_never_targets_a_loiter_below_the_safe_join_height() {
+    let mut s = Script::new();
+    s.h_m = 60.0;
+    s.heartbeat();
+    s.fly(2.5);
+    // A plan at 20 m whose mean is below the 12 m safe join height once lowered to 8 m.
+    let mut p = circle_plan(5.0);
+    for x in p.states.iter_mut() {
+        x.h_m = 8.0;
+    }
+    s.plan(p);
+    s.fly(3.0);
+    let alts: Vec<f32> = s
+        .sent
+        .iter()
+        .filter_map(|m| match m {
+            apm::MavMessage::COMMAND_INT(c) if c.command == apm::MavCmd::MAV_CMD_DO_REPOSITION => {
+                Some(c.z)
+            }
+            apm::MavMessage::COMMAND_LONG(c) if c.command == apm::MavCmd::MAV_CMD_DO_REPOSITION => {
+                Some(c.param7)
+            }
+            _ => None,
+        })
+        .collect();
+    assert!(!alts.is_empty(), "no approach: {:?}", s.texts());
+    assert!(alts.iter().all(|a| *a >= 12.0), "{alts:?}");
 }

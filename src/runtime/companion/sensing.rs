@@ -77,6 +77,10 @@ pub struct Sensing {
     limits: AttitudeLimits,
     attitude: Option<(f64, f64, f64, f64)>,
     airspeed: Option<(f64, f64)>,
+    /// The last position: flight time, AMSL altitude (m), NED ground velocity (m/s).
+    position: Option<(f64, f64, [f64; 3])>,
+    /// Which of attitude (1), airspeed (2) and position (4) arrived since the last triangle.
+    fresh: u8,
     climb_mps: f64,
     last_triangle_s: f64,
     last_wind_msg_s: f64,
@@ -100,6 +104,8 @@ impl Sensing {
             limits: AttitudeLimits::NONE,
             attitude: None,
             airspeed: None,
+            position: None,
+            fresh: 0,
             climb_mps: 0.0,
             last_triangle_s: f64::NAN,
             last_wind_msg_s: f64::NAN,
@@ -128,6 +134,7 @@ impl Sensing {
     }
 
     /// ATTITUDE at flight time `t_s`, with the airframe for the response identification.
+    /// Returns a wind-triangle sample when this completes a set (see [`Self::on_position`]).
     pub fn on_attitude(
         &mut self,
         ac: &Aircraft,
@@ -136,7 +143,7 @@ impl Sensing {
         roll_rad: f64,
         pitch_rad: f64,
         yaw_rad: f64,
-    ) {
+    ) -> Option<FitSample> {
         self.attitude = Some((t_s, roll_rad, pitch_rad, yaw_rad));
         let cmd = self
             .target
@@ -157,11 +164,16 @@ impl Sensing {
                 },
             );
         }
+        self.fresh |= 1;
+        self.triangle()
     }
 
-    /// VFR_HUD airspeed at `t_s`, m/s.
-    pub fn on_airspeed(&mut self, t_s: f64, airspeed_mps: f64) {
+    /// VFR_HUD airspeed at `t_s`, m/s. Returns a wind-triangle sample when this completes a
+    /// set (see [`Self::on_position`]).
+    pub fn on_airspeed(&mut self, t_s: f64, airspeed_mps: f64) -> Option<FitSample> {
         self.airspeed = Some((t_s, airspeed_mps));
+        self.fresh |= 2;
+        self.triangle()
     }
 
     /// An attitude target the companion sent at `t_s`.
@@ -171,6 +183,11 @@ impl Sensing {
 
     /// GLOBAL_POSITION_INT at `t_s`: relative height, AMSL altitude (m) and NED velocity
     /// (m/s). Returns a wind-triangle sample for the profile fit when one was formed.
+    ///
+    /// One triangle is formed per set of ATTITUDE, VFR_HUD and GLOBAL_POSITION_INT, when the
+    /// last of the three arrives, so the three are of the same moment whatever order the
+    /// autopilot sends them in (an airspeed one stream period old is a bias along the air
+    /// velocity that follows the cycle's phase, and so its height).
     pub fn on_position(
         &mut self,
         t_s: f64,
@@ -183,6 +200,18 @@ impl Sensing {
             self.climb_mps = -v_ned_mps[2];
         }
         self.note_height_source(t_s);
+        self.position = Some((t_s, alt_msl_m, v_ned_mps));
+        self.fresh |= 4;
+        self.triangle()
+    }
+
+    /// The triangle of the latest set, once all three inputs arrived since the last one.
+    fn triangle(&mut self) -> Option<FitSample> {
+        if self.fresh != 7 {
+            return None;
+        }
+        self.fresh = 0;
+        let (t_s, alt_msl_m, v_ned_mps) = self.position?;
         let (ta, roll, pitch, yaw) = self.attitude?;
         let (tv, eas) = self.airspeed?;
         if (t_s - ta).abs() > TRIANGLE_MAX_AGE_S || (t_s - tv).abs() > TRIANGLE_MAX_AGE_S {

@@ -140,6 +140,34 @@ pub enum SurveyStep {
     Abort(&'static str),
 }
 
+/// Throttle of the level-off target at the end of a survey.
+pub const LEVEL_THROTTLE: f64 = 0.3;
+
+/// The target that ends a survey: the survey's turn at `bank_rad` on a level flight path
+/// (`gamma = 0`), with the pitch of the steady turn's `C_L = m g / (q S cos(phi))`
+/// ([`attitude_from_controls`]) and [`LEVEL_THROTTLE`]: roll, pitch (rad), throttle 0..1.
+pub fn level_target(
+    ac: &Aircraft,
+    g_mps2: f64,
+    airspeed_mps: f64,
+    bank_rad: f64,
+) -> (f64, f64, f64) {
+    let v = if airspeed_mps.is_finite() {
+        airspeed_mps.max(3.0)
+    } else {
+        3.0
+    };
+    let bank = if bank_rad.is_finite() {
+        bank_rad.clamp(-1.0, 1.0)
+    } else {
+        0.0
+    };
+    let q_s = 0.5 * RHO_SEA_LEVEL_KG_M3 * v * v * ac.wing_area_m2;
+    let cl = (ac.mass_kg * g_mps2 / (q_s * bank.cos().max(0.3))).clamp(0.0, 0.9 * ac.cl_max);
+    let (_, pitch) = attitude_from_controls(ac, 0.0, bank, cl);
+    (bank, pitch, LEVEL_THROTTLE)
+}
+
 /// A survey in progress.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Survey {
@@ -260,6 +288,18 @@ impl Survey {
 mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
+
+    #[test]
+    fn the_survey_ends_on_a_level_turn() {
+        let ac = Aircraft::paper();
+        let (roll, pitch, thr) = level_target(&ac, 9.81, 14.0, 0.35);
+        assert_eq!(roll, 0.35);
+        // Level flight: the pitch is the angle of attack's share, a few degrees.
+        assert!(pitch > -0.05 && pitch < 0.2, "{pitch}");
+        assert_eq!(thr, LEVEL_THROTTLE);
+        let (r, p, _) = level_target(&ac, 9.81, f64::NAN, f64::NAN);
+        assert!(r == 0.0 && p.is_finite());
+    }
     use crate::physics::attitude::cl_from_attitude;
     use crate::physics::constants::G_MPS2;
 

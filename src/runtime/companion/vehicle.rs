@@ -63,26 +63,6 @@ impl VehicleClock {
     }
 }
 
-/// Where the height above ground comes from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum HeightSource {
-    /// GLOBAL_POSITION_INT `relative_alt` (the autopilot's baro/GPS height above home).
-    #[default]
-    RelativeAlt,
-    /// A downward rangefinder (DISTANCE_SENSOR) within its valid range.
-    Rangefinder,
-}
-
-impl HeightSource {
-    /// A short name for logs.
-    pub fn name(self) -> &'static str {
-        match self {
-            HeightSource::RelativeAlt => "relative altitude",
-            HeightSource::Rangefinder => "rangefinder",
-        }
-    }
-}
-
 /// The message streams the companion requests and needs, with their MAVLink ids.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Stream {
@@ -197,15 +177,6 @@ impl StreamStat {
     }
 }
 
-/// Downward rangefinder reading.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Range {
-    /// Distance to the ground, m.
-    pub distance_m: f64,
-    /// Flight time of the reading, s.
-    pub at_s: f64,
-}
-
 /// What we know about the vehicle: only values that passed their checks.
 #[derive(Debug, Clone, Default)]
 pub struct VehicleState {
@@ -225,12 +196,15 @@ pub struct VehicleState {
     pub lat_deg: Option<f64>,
     /// Longitude, deg.
     pub lon_deg: Option<f64>,
-    /// Height above ground from [`VehicleState::height_source`], m.
+    /// Height above ground, m: the autopilot's `relative_alt` as received, replaced by the
+    /// core with its fused height ([`super::height`]).
     pub h_m: Option<f64>,
-    /// Where `h_m` comes from.
-    pub height_source: HeightSource,
-    /// Last downward rangefinder reading (DISTANCE_SENSOR), when one reports.
-    pub range: Option<Range>,
+    /// The autopilot's height above home (GLOBAL_POSITION_INT `relative_alt`), m.
+    pub rel_alt_m: Option<f64>,
+    /// Altitude above mean sea level (GLOBAL_POSITION_INT `alt`), m.
+    pub alt_msl_m: f64,
+    /// Ground velocity, NED, m/s (GLOBAL_POSITION_INT `vx`, `vy`, `vz`).
+    pub v_ned_mps: [f64; 3],
     /// Climb rate, m/s (up positive).
     pub climb_mps: f64,
     /// Roll, rad.
@@ -266,6 +240,8 @@ pub enum Input {
     Attitude,
     /// A new position and height.
     Position,
+    /// A new airspeed (VFR_HUD), m/s.
+    Airspeed(f64),
     /// A wind sample (speed and FROM direction) at the current height.
     Wind {
         /// Height, m (NaN when unknown).
@@ -286,6 +262,10 @@ pub enum Input {
     },
     /// Panel power measured (BATTERY_STATUS instance 1), W.
     Solar(f64),
+    /// A BATTERY_STATUS of this instance arrived (0: the battery, 1: an MPPT's input).
+    Battery(u8),
+    /// A DISTANCE_SENSOR reading (any orientation; [`super::height`] validates it).
+    Rangefinder(super::height::RangeReading),
     /// A value failed its check.
     Rejected(String),
 }
@@ -329,9 +309,10 @@ impl VehicleState {
                 if lat.abs() <= 90.0 && lon.abs() <= 180.0 && h.abs() < 20000.0 {
                     self.lat_deg = Some(lat);
                     self.lon_deg = Some(lon);
-                    if self.height_source == HeightSource::RelativeAlt {
-                        self.h_m = Some(h);
-                    }
+                    self.h_m = Some(h);
+                    self.rel_alt_m = Some(h);
+                    self.alt_msl_m = g.alt as f64 * 1e-3;
+                    self.v_ned_mps = [g.vx, g.vy, g.vz].map(|c| c as f64 * 0.01);
                     self.climb_mps = -(g.vz as f64) * 0.01;
                     Input::Position
                 } else {
@@ -341,7 +322,7 @@ impl VehicleState {
             apm::MavMessage::VFR_HUD(h) => match finite(h.airspeed as f64) {
                 Some(a) if (0.0..150.0).contains(&a) => {
                     self.airspeed_mps = Some(a);
-                    Input::None
+                    Input::Airspeed(a)
                 }
                 _ => Input::Rejected(format!("VFR_HUD airspeed {}", h.airspeed)),
             },
@@ -363,23 +344,13 @@ impl VehicleState {
                 e_mps: w.wind_y as f64,
             },
             apm::MavMessage::DISTANCE_SENSOR(d) => {
-                let down =
-                    d.orientation == apm::MavSensorOrientation::MAV_SENSOR_ROTATION_PITCH_270;
-                let cm = d.current_distance;
-                if down && cm >= d.min_distance && cm <= d.max_distance && d.max_distance > 0 {
-                    self.range = Some(Range {
-                        distance_m: cm as f64 * 0.01,
-                        at_s: t_s,
-                    });
-                    Input::None
-                } else if down {
-                    Input::Rejected(format!(
-                        "DISTANCE_SENSOR {cm} cm outside {}..{} cm",
-                        d.min_distance, d.max_distance
-                    ))
-                } else {
-                    Input::None
-                }
+                Input::Rangefinder(super::height::RangeReading {
+                    distance_m: d.current_distance as f64 * 0.01,
+                    min_m: d.min_distance as f64 * 0.01,
+                    max_m: d.max_distance as f64 * 0.01,
+                    orientation: d.orientation as u8,
+                    quality: None,
+                })
             }
             apm::MavMessage::BATTERY_STATUS(b) => self.battery(b, t_s),
             _ => Input::None,
@@ -415,14 +386,14 @@ impl VehicleState {
                 if (0..=100).contains(&b.battery_remaining) {
                     self.soc = b.battery_remaining as f64 / 100.0;
                 }
-                Input::None
+                Input::Battery(0)
             }
             1 => {
                 let p = (volts * amps).abs();
                 self.solar_w = Some(p);
                 Input::Solar(p)
             }
-            _ => Input::None,
+            id => Input::Battery(id),
         }
     }
 
@@ -469,7 +440,7 @@ mod tests {
                 ..apm::VFR_HUD_DATA::DEFAULT
             })
         };
-        assert_eq!(v.ingest(&hud(12.0), 0.3), Input::None);
+        assert_eq!(v.ingest(&hud(12.0), 0.3), Input::Airspeed(12.0));
         for bad in [f32::NAN, f32::INFINITY, -1.0, 500.0] {
             assert!(matches!(v.ingest(&hud(bad), 0.4), Input::Rejected(_)));
         }

@@ -30,7 +30,7 @@
 //!   is 0.3 m/s at 15 m/s).
 //!
 //! # Filter
-//! Each raw sample goes to the profile fit ([`super::estimator`]) with its height: the fit's
+//! Each raw sample goes to the profile fit ([`super::profile_fit`]) with its height: the fit's
 //! least squares does the averaging, and filtering before it would smear the height (a DS
 //! cycle moves several metres per second). A first-order low-pass of the vector (time
 //! constant `tau_s`) gives the displayed direction and speed and gates outliers: a sample
