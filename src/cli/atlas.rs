@@ -4,9 +4,8 @@
 
 use anyhow::Context;
 use dynsoar::config::aircraft;
-use dynsoar::optim::atlas::{build_entry, Atlas, BuildInfo, Entry, Key};
-use dynsoar::optim::starts::Seed;
-use dynsoar::optim::{problem_with_sun, CycleProblem, OcpSettings, SqpSettings};
+use dynsoar::optim::atlas::{Atlas, BuildInfo, Entry, Key};
+use dynsoar::optim::{problem_with_sun, CycleProblem, OcpSettings};
 use dynsoar::physics::sun::paper_sun;
 use dynsoar::physics::wind::{WindField, WindProfile};
 use std::path::PathBuf;
@@ -49,6 +48,12 @@ pub struct BuildArgs {
     /// Only the first N conditions of the grid (a quick look).
     #[arg(long)]
     pub limit: Option<usize>,
+    /// Continuation rounds between neighbouring conditions after the search (0: none).
+    #[arg(long, default_value_t = 3)]
+    pub rounds: usize,
+    /// Neighbours each condition continues from.
+    #[arg(long, default_value_t = 4)]
+    pub neighbours: usize,
 }
 
 /// Arguments of `dynsoar atlas check`.
@@ -71,20 +76,21 @@ struct Condition {
 }
 
 /// The grid: solar hours of day 180 at 45 deg N (night once: the sun's azimuth does not
-/// matter there), wind directions, speeds at 20 m and exponents. Its values lie between the
-/// round numbers a test set would use.
+/// matter there), wind directions, speeds at 20 m (calm air included: the no-wind cycles the
+/// DS plans are compared with) and exponents. Its values lie between the round numbers a
+/// test set would use.
 fn grid(s: AtlasSettings) -> Vec<Condition> {
     let (hours, dirs, speeds, exps): (&[f64], &[f64], &[f64], &[f64]) = match s {
         AtlasSettings::Paper => (
-            &[5.5, 7.5, 9.5, 12.5, 15.5, 17.5, 19.5],
-            &[0.0],
-            &[6.1, 9.7],
+            &[5.5, 6.5, 7.5, 9.5, 12.5, 15.5, 16.5, 17.5, 18.5, 19.5],
+            &[0.0, 180.0],
+            &[0.0, 6.1, 9.7],
             &[0.22],
         ),
         AtlasSettings::Companion => (
             &[5.3, 8.2, 11.7, 15.4, 18.7],
             &[0.0, 180.0],
-            &[4.6, 7.9, 11.2],
+            &[0.0, 4.6, 7.9, 11.2],
             &[0.16, 0.31],
         ),
     };
@@ -94,8 +100,12 @@ fn grid(s: AtlasSettings) -> Vec<Condition> {
     for &hour in std::iter::once(&1.3).chain(hours.iter()) {
         let ds: &[f64] = if hour == 1.3 { &[0.0] } else { dirs };
         for &wind_from_deg in ds {
-            for &exponent in exps {
+            for (ei, &exponent) in exps.iter().enumerate() {
                 for &v20_mps in speeds {
+                    // Calm air has no exponent: one calm condition per sun.
+                    if v20_mps == 0.0 && ei > 0 {
+                        continue;
+                    }
                     out.push(Condition {
                         hour,
                         wind_from_deg,
@@ -143,6 +153,15 @@ fn problem_of(s: AtlasSettings, ac: &aircraft::AircraftFile, c: &Condition) -> C
     )
 }
 
+/// A line above the progress bar, or on stderr when there is no bar (not a terminal).
+fn say(pb: &indicatif::ProgressBar, line: String) {
+    if pb.is_hidden() {
+        eprintln!("{line}");
+    } else {
+        pb.println(line);
+    }
+}
+
 /// Run `dynsoar atlas ...`.
 pub fn run(c: Command) -> anyhow::Result<()> {
     match c {
@@ -165,6 +184,8 @@ pub fn run(c: Command) -> anyhow::Result<()> {
 }
 
 fn build(a: BuildArgs) -> anyhow::Result<()> {
+    use dynsoar::optim::search::{continuation, search_cycle, SearchSettings};
+    use rayon::prelude::*;
     let ac = aircraft::load_or_default(None)?;
     let (name, label) = match a.settings {
         AtlasSettings::Paper => ("params/atlas/paper_glider_m100.json", "paper"),
@@ -176,71 +197,111 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
         conds.truncate(n);
     }
     let ocp = ocp_of(a.settings, &ac);
-    let mut atlas = Atlas::new(
-        &ac.aircraft(),
-        ocp.nodes,
-        BuildInfo {
-            settings: label.into(),
-            control_rate_weight_w: ocp.control_rate_weight_w,
-            tf_bounds_s: [ocp.tf_min_s, ocp.tf_max_s],
-            command: format!(
-                "dynsoar atlas build --settings {label}{}",
-                a.limit.map(|n| format!(" --limit {n}")).unwrap_or_default()
-            ),
-        },
-    );
-    let sqp = SqpSettings {
-        threads: a.threads.max(1),
-        ..SqpSettings::default()
+    let info = BuildInfo {
+        settings: label.into(),
+        control_rate_weight_w: ocp.control_rate_weight_w,
+        tf_bounds_s: [ocp.tf_min_s, ocp.tf_max_s],
+        command: format!(
+            "dynsoar atlas build --settings {label} --rounds {}{}",
+            a.rounds,
+            a.limit.map(|n| format!(" --limit {n}")).unwrap_or_default()
+        ),
     };
-    let pb = super::day::progress(conds.len() as u64, "atlas");
+    let problems: Vec<CycleProblem> = conds
+        .iter()
+        .map(|c| problem_of(a.settings, &ac, c))
+        .collect();
+    let keys: Vec<Key> = problems.iter().map(Key::of).collect();
+    // The search's own seeds (every t_f band, both senses, two shapes) already include what
+    // the default multistart would try.
+    let set = SearchSettings {
+        default_multistart: false,
+        ..SearchSettings::default()
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(a.threads.max(1))
+        .build()
+        .context("starting the worker threads")?;
     let t0 = std::time::Instant::now();
-    let mut prev: Option<dynsoar::optim::CycleSolution> = None;
-    for (i, c) in conds.iter().enumerate() {
-        let p = problem_of(a.settings, &ac, c);
-        // Continuation from the previous condition (same sun, the next speed or exponent).
-        let seeds: Vec<Seed> = prev
-            .iter()
-            .map(|s| Seed {
-                label: "previous condition".into(),
-                cycle: s.clone(),
+    let save = |best: &[Option<dynsoar::optim::CycleSolution>]| -> anyhow::Result<usize> {
+        let mut atlas = Atlas::new(&ac.aircraft(), ocp.nodes, info.clone());
+        for (k, b) in keys.iter().zip(best) {
+            if let Some(sol) = b {
+                atlas.entries.push(Entry::from_solution(*k, sol));
+            }
+        }
+        atlas
+            .save(&out)
+            .with_context(|| format!("writing {}", out.display()))?;
+        Ok(atlas.entries.len())
+    };
+    // 1. The exhaustive search of every condition (conditions in parallel).
+    let pb = super::day::progress(problems.len() as u64, "atlas search");
+    let found: Vec<Option<dynsoar::optim::CycleSolution>> =
+        pool.install(|| {
+            problems
+                .par_iter()
+                .zip(conds.par_iter())
+                .map(|(p, c)| {
+                    let r = search_cycle(p, &[], &set);
+                    pb.inc(1);
+                    match r {
+                        Ok(o) => {
+                            say(
+                                &pb,
+                                format!(
+                            "{:>6.0} s  hour {:4.1} from {:3.0} deg  V20 {:4.1}  p {:.2}: {}",
+                            t0.elapsed().as_secs_f64(),
+                            c.hour,
+                            c.wind_from_deg,
+                            c.v20_mps,
+                            c.exponent,
+                            o.best.as_ref().map_or("no valid cycle".to_string(), |b| format!(
+                                "{:+.2} W t_f {:.1} s ({})",
+                                b.avg_net_power_w, b.tf_s, o.best_label
+                            ))
+                        ),
+                            );
+                            o.best
+                        }
+                        Err(e) => {
+                            say(&pb, format!("hour {:4.1}: {e}", c.hour));
+                            None
+                        }
+                    }
+                })
+                .collect()
+        });
+    pb.finish_and_clear();
+    let mut best = found;
+    save(&best)?;
+    // 2. Continuation: every condition re-solved warm from its nearest conditions' best
+    // cycles, in rounds, until none improves.
+    if a.rounds > 0 {
+        let neighbours: Vec<Vec<usize>> = (0..keys.len())
+            .map(|i| {
+                let mut d: Vec<(f64, usize)> = (0..keys.len())
+                    .filter(|&j| j != i)
+                    .map(|j| (keys[i].distance(&keys[j]), j))
+                    .collect();
+                d.sort_by(|x, y| x.0.total_cmp(&y.0));
+                d.into_iter().take(a.neighbours).map(|(_, j)| j).collect()
             })
             .collect();
-        let sol = build_entry(&p, &sqp, &seeds)?;
-        if sol.converged {
-            atlas.entries.push(Entry::from_solution(Key::of(&p), &sol));
-            prev = Some(sol.clone());
-        } else {
-            prev = None;
-        }
-        pb.inc(1);
-        eprintln!(
-            "[{:>4}/{}] {:>6.0} s  hour {:4.1} from {:3.0} deg  V20 {:4.1}  p {:.2}: {} {:+.2} W t_f {:.1} s",
-            i + 1,
-            conds.len(),
-            t0.elapsed().as_secs_f64(),
-            c.hour,
-            c.wind_from_deg,
-            c.v20_mps,
-            c.exponent,
-            sol.status.as_str(),
-            sol.avg_net_power_w,
-            sol.tf_s
-        );
-        if (i + 1) % 20 == 0 {
-            atlas
-                .save(&out)
-                .with_context(|| format!("writing {}", out.display()))?;
-        }
+        let pb = super::day::progress((problems.len() * a.rounds) as u64, "atlas continuation");
+        let n = pool.install(|| {
+            continuation(&problems, &neighbours, &mut best, &set, a.rounds, &|| {
+                pb.inc(1)
+            })
+        });
+        pb.finish_and_clear();
+        eprintln!("continuation: {n} improvements");
     }
-    pb.finish_and_clear();
-    atlas
-        .save(&out)
-        .with_context(|| format!("writing {}", out.display()))?;
+    let n = save(&best)?;
     println!(
         "{}: {} entries of {} conditions in {:.0} s",
         out.display(),
-        atlas.entries.len(),
+        n,
         conds.len(),
         t0.elapsed().as_secs_f64()
     );

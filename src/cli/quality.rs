@@ -543,15 +543,23 @@ struct Figures {
     no_ds: usize,
     wrong: usize,
     beaten: usize,
+    /// Rows without a best known (not counted in the others).
+    missing: usize,
 }
 
-fn figures(rows: &[BenchRow]) -> Figures {
+/// The figures over the rows that have a best known for both the DS and the no-DS problem
+/// (a case without one cannot be judged; [`Figures::missing`] counts them).
+fn figures(all: &[BenchRow]) -> Figures {
+    let rows: Vec<&BenchRow> = all
+        .iter()
+        .filter(|r| r.best_ds_w.is_some() && r.best_no_ds_w.is_some())
+        .collect();
+    let missing = all.len() - rows.len();
     let beaten = rows
         .iter()
         .filter(|r| {
             let up = |v: Option<f64>, b: Option<f64>| match (v, b) {
                 (Some(v), Some(b)) => v > b + (0.01 * b.abs()).max(0.5),
-                (Some(_), None) => true,
                 _ => false,
             };
             up(r.ds_w, r.best_ds_w) || up(r.no_ds_w, r.best_no_ds_w)
@@ -564,6 +572,7 @@ fn figures(rows: &[BenchRow]) -> Figures {
         no_ds: rows.iter().filter(|r| r.no_ds_ok).count(),
         wrong: rows.iter().filter(|r| r.wrong_side).count(),
         beaten,
+        missing,
     }
 }
 
@@ -668,6 +677,7 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
                 "fraction_within_tolerance": pct(f.both, f.n) / 100.0,
                 "ds_below_no_ds_wrongly": f.wrong,
                 "best_known_beaten": f.beaten,
+                "cases_without_best_known": f.missing,
                 "rows": rows,
                 "day_sweep": {
                     "cases": fd.n, "within_tolerance_both": fd.both,
@@ -714,25 +724,32 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
         }
         let s = figures(&sub);
         println!(
-            "  {g:<10}: {}/{} within tolerance ({:.1} %; DS {}, no-DS {}), DS below no-DS wrongly: {}",
+            "  {g:<10}: {}/{} within tolerance ({:.1} %; DS {}, no-DS {}), DS below no-DS wrongly: {}{}",
             s.both,
             s.n,
             pct(s.both, s.n),
             s.ds,
             s.no_ds,
-            s.wrong
+            s.wrong,
+            if s.missing > 0 {
+                format!(" ({} cases without a best known, not counted)", s.missing)
+            } else {
+                String::new()
+            }
         );
     }
     println!(
         "all cases: {}/{} = {:.1} % within tolerance (DS and no-DS; DS alone {:.1} %, no-DS alone {:.1} %); \
-         DS plan below the no-DS plan although the best known DS is above: {}; best known beaten: {}",
+         DS plan below the no-DS plan although the best known DS is above: {}; best known beaten: {}; \
+         cases without a best known (not counted): {}",
         f.both,
         f.n,
         pct(f.both, f.n),
         pct(f.ds, f.n),
         pct(f.no_ds, f.n),
         f.wrong,
-        f.beaten
+        f.beaten,
+        f.missing
     );
     if fd.n > 0 {
         println!(

@@ -1,8 +1,9 @@
 //! The cycle atlas: best-known cycles over the condition space, stored as warm starts.
 //!
 //! An atlas holds, for one aircraft and one node count `M`, cycles found by a slow search
-//! ([`build_entry`]) at a grid of conditions. A solve looks up the entries nearest to its own
-//! conditions ([`Atlas::nearest`]) and starts from them ([`super::starts::Seed`]); nothing
+//! (`dynsoar atlas build`: [`super::search::search_cycle`], then continuation between
+//! neighbouring conditions) at a grid of conditions. A solve looks up the entries nearest to
+//! its own conditions ([`Atlas::nearest`]) and starts from them ([`super::starts::Seed`]); nothing
 //! from an atlas is used without a converged re-solve of the actual problem.
 //!
 //! # Conditions (the lookup key, [`Key`])
@@ -23,13 +24,13 @@
 //! [`Atlas::load`] with an error naming the file; callers then solve without it.
 
 use super::starts::Seed;
-use super::{CycleProblem, CycleSolution, Multipliers, OptimError, SolveStatus};
+use super::{CycleProblem, CycleSolution, Multipliers, SolveStatus};
 use crate::physics::dynamics::{Aircraft, Control, State};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// Largest scaled distance ([`Key::distance`]) at which an entry is used as a start.
-pub const MAX_SEED_DISTANCE: f64 = 2.5;
+pub const MAX_SEED_DISTANCE: f64 = 8.0;
 
 /// Format version of the atlas file.
 pub const FORMAT: u32 = 1;
@@ -402,16 +403,12 @@ pub fn builtin_for(problem: &CycleProblem) -> Option<&'static Atlas> {
         .find(|a| a.serves(problem) && !a.entries.is_empty())
 }
 
-/// The slow search of one atlas entry: the cold strategy with every `t_f` band refined, plus
-/// the given neighbouring cycles, best kept.
-pub fn build_entry(
-    problem: &CycleProblem,
-    sqp: &super::SqpSettings,
-    neighbours: &[Seed],
-) -> Result<CycleSolution, OptimError> {
-    let mut strategy = super::starts::StartStrategy::cold(problem.ocp.nodes);
-    strategy.refine = 5;
-    super::starts::solve_with_starts(problem, sqp, &strategy, neighbours)
+/// The `k` nearest entries of the shipped atlas that serves `problem` ([`builtin_for`],
+/// [`Atlas::nearest`]) as starts; none when no shipped atlas serves it.
+pub fn builtin_seeds(problem: &CycleProblem, k: usize) -> Vec<Seed> {
+    builtin_for(problem)
+        .map(|a| a.nearest(problem, k))
+        .unwrap_or_default()
 }
 
 #[cfg(test)]

@@ -557,9 +557,15 @@ pub enum OptimError {
 /// Atlas entries a cold multistart starts from (the nearest ones).
 pub const ATLAS_SEEDS: usize = 2;
 
+/// Atlas entries a warm-started solve also starts from (the nearest one): a neighbour's
+/// cycle (the previous time of a day sweep) can hold the solve in a basin the atlas knows to
+/// be worse.
+pub const ATLAS_SEEDS_WARM: usize = 1;
+
 /// Solve one periodic cycle. `warm`: a previous solution (possibly for slightly different
-/// conditions, possibly another node count) to start from; with `warm` it does a single
-/// start from it (fast re-plan), without it the nearest entries of the shipped atlas
+/// conditions, possibly another node count) to start from; with `warm` it starts from it
+/// and, with `sqp.multistart`, from the nearest entry of the shipped atlas (fast re-plan),
+/// without it the nearest entries of the shipped atlas
 /// ([`atlas::builtin_for`]) and the cold multistart of
 /// [`starts::StartStrategy::cold`] (or, with `sqp.multistart == false`, the default starts
 /// one at a time). Other start lists (a flown plan and atlas entries together, say) go
@@ -570,20 +576,19 @@ pub fn solve_cycle(
     warm: Option<&CycleSolution>,
 ) -> Result<CycleSolution, OptimError> {
     match warm {
-        Some(w) => starts::solve_with_starts(
-            problem,
-            sqp,
-            &starts::StartStrategy::seeds_only(),
-            &[starts::Seed {
+        Some(w) => {
+            let mut seeds = vec![starts::Seed {
                 label: "warm start".into(),
                 cycle: w.clone(),
-            }],
-        ),
+            }];
+            if sqp.multistart {
+                seeds.extend(atlas::builtin_seeds(problem, ATLAS_SEEDS_WARM));
+            }
+            starts::solve_with_starts(problem, sqp, &starts::StartStrategy::seeds_only(), &seeds)
+        }
         None => {
             let seeds = if sqp.multistart {
-                atlas::builtin_for(problem)
-                    .map(|a| a.nearest(problem, ATLAS_SEEDS))
-                    .unwrap_or_default()
+                atlas::builtin_seeds(problem, ATLAS_SEEDS)
             } else {
                 Vec::new()
             };
