@@ -230,6 +230,17 @@ fn fit_recovers_the_paper_glider_and_refuses_logs_that_lack_what_it_needs() {
     rewrite(&tlog, &t, |_, m| (!matches!(m, M::VFR_HUD(_))).then_some(m));
     let (ok, _, err) = fit(&t);
     assert!(!ok && err.contains("airspeed"), "{err}");
+    // No velocity: GLOBAL_POSITION_INT's vx, vy, vz zero.
+    let t = dir.join("no_velocity.tlog");
+    rewrite(&tlog, &t, |_, m| match m {
+        M::GLOBAL_POSITION_INT(mut g) => {
+            (g.vx, g.vy, g.vz) = (0, 0, 0);
+            Some(M::GLOBAL_POSITION_INT(g))
+        }
+        m => Some(m),
+    });
+    let (ok, _, err) = fit(&t);
+    assert!(!ok && err.contains("velocity"), "{err}");
     // No throttle variation: the throttle held at 50 %.
     let t = dir.join("no_throttle.tlog");
     rewrite(&tlog, &t, |_, m| match m {

@@ -106,15 +106,24 @@ fn fly_identification_flight(sitl: &Sitl) {
 }
 
 /// `dynsoar aircraft fit` on a ground station's tlog of ArduPlane SITL's `plane` model
-/// recovers SIM_Plane's coefficients (params/aircraft/arduplane_sitl_plane.toml).
+/// recovers SIM_Plane's coefficients (params/aircraft/arduplane_sitl_plane.toml: C_D0 0.1,
+/// K_D 0.045, lift slope 6.9 /rad, 28.0 N at full throttle) within 15 % (25 % for K_D).
 ///
-/// Ignored: it does not hold. On this flight the fit gives C_D0 0.080 +- 0.003 (SIM_Plane:
-/// 0.1), K_D 0.16 +- 0.02 (0.045), lift slope 2.9 +- 0.3 /rad (6.9) and 23.8 +- 0.6 N at full
-/// throttle (28.0), while the same fit recovers the paper glider from a dynsoar-sitl flight
-/// within 8 % (tests/aircraft_fit.rs); docs/arduplane.md says what differs.
-/// `DYNSOAR_ARDUPLANE=... cargo test --release --test arduplane -- --ignored` runs it.
+/// What the fit has to get right against this simulator (docs/arduplane.md has the detail):
+/// SIM_Plane's angle of attack is the body-frame angle of the air velocity, and ArduPlane
+/// flies its turns with sideslip, so the fit takes alpha from the ground velocity and the
+/// attitude rather than from pitch minus flight path; VFR_HUD's airspeed lags the flight by
+/// about 0.2 s and reads sqrt(rho(h) / rho_0) of SIM_Plane's equivalent airspeed (its
+/// dynamic pressure is `rho(h) EAS^2 / 2`), so the kinematics come from the navigation
+/// velocity and the airspeed only scales the dynamic pressure; the thrust follows the
+/// reported throttle through SIM's servo filter (fitted lag); VFR_HUD belongs to the
+/// GLOBAL_POSITION_INT before it; the ground roll is left out. The lift slope comes out a
+/// few per cent low (errors in the logged attitude and velocity against a small spread of
+/// alpha in the flight). Three flights gave C_D0 0.1012-0.1014 (+- 0.0006), K_D
+/// 0.0510-0.0528 (+- 0.0033), lift slope 6.42-6.43 (+- 0.12) /rad, 28.40-28.45 (+- 0.13) N,
+/// thrust lag 0.23 s; the standard errors are statistical only, and K_D (+13 to +17 %) and
+/// the lift slope (-7 %) are off by more than them.
 #[test]
-#[ignore]
 fn aircraft_fit_recovers_sim_plane_coefficients_from_an_arduplane_flight() {
     let Some(bin) = arduplane_binary("aircraft_fit_recovers_sim_plane_coefficients") else {
         return;

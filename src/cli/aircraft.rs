@@ -14,10 +14,11 @@ use std::path::{Path, PathBuf};
 #[derive(clap::Subcommand, Debug)]
 pub enum Command {
     /// Identify the drag polar (C_D0, K_D), lift slope and zero-lift angle, and thrust per
-    /// throttle from a flight log (VFR_HUD airspeed and throttle, ATTITUDE, GLOBAL_POSITION_INT)
-    /// of an ordinary flight with glides or throttle steps and turns, in still air or a uniform
-    /// wind. Mass and wing geometry come from --base. Prints the estimates with their standard
-    /// errors; refuses a log that does not determine them, naming what is missing.
+    /// throttle (with its lag) from a flight log (VFR_HUD airspeed and throttle, ATTITUDE,
+    /// GLOBAL_POSITION_INT height and velocity) of an ordinary flight with glides or throttle
+    /// steps and turns, in still air or a uniform wind (estimated from the wind triangle). Mass
+    /// and wing geometry come from --base. Prints the estimates with their standard errors;
+    /// refuses a log that does not determine them, naming what is missing.
     #[command(
         after_help = "Example:\n  dynsoar aircraft fit flight.tlog --base params/aircraft/arduplane_sitl_plane.toml --out fitted.toml"
     )]
@@ -47,14 +48,27 @@ pub enum Command {
 }
 
 /// The autopilot's samples in a tlog: one per GLOBAL_POSITION_INT of component 1, with the
-/// latest VFR_HUD and ATTITUDE received before it. Time is the autopilot's `time_boot_ms`.
+/// latest ATTITUDE received before it and the VFR_HUD that follows it. VFR_HUD carries no
+/// time: an autopilot sends it in the same pass as the position (ArduPlane and dynsoar-sitl
+/// send ATTITUDE, GLOBAL_POSITION_INT, VFR_HUD in that order), so it belongs to the position
+/// before it; a position with no VFR_HUD before the next one keeps the latest earlier one.
+/// Time is the autopilot's `time_boot_ms`.
 pub fn samples_from_tlog(bytes: &[u8]) -> anyhow::Result<Vec<Sample>> {
     let mut out = Vec::new();
     let mut hud: Option<(f64, f64)> = None;
     let mut att: Option<(u32, f64, f64, f64)> = None;
+    // A position waiting for its VFR_HUD.
+    let mut pending: Option<Sample> = None;
     let (mut n_hud, mut n_att, mut n_gpi) = (0usize, 0usize, 0usize);
     let mut last_boot_ms = 0u32;
-    for (_, frame) in read_records(bytes) {
+    let flush = |p: &mut Option<Sample>, hud: Option<(f64, f64)>, out: &mut Vec<Sample>| {
+        if let (Some(mut x), Some((v, thr))) = (p.take(), hud) {
+            x.airspeed_mps = v;
+            x.throttle = thr;
+            out.push(x);
+        }
+    };
+    'records: for (_, frame) in read_records(bytes) {
         for (_, compid, msg) in decode_frames(&frame) {
             if compid != 1 {
                 continue;
@@ -63,6 +77,7 @@ pub fn samples_from_tlog(bytes: &[u8]) -> anyhow::Result<Vec<Sample>> {
                 Some(M::VFR_HUD(v)) => {
                     n_hud += 1;
                     hud = Some((v.airspeed as f64, v.throttle as f64 / 100.0));
+                    flush(&mut pending, hud, &mut out);
                 }
                 Some(M::ATTITUDE(a)) => {
                     n_att += 1;
@@ -72,17 +87,23 @@ pub fn samples_from_tlog(bytes: &[u8]) -> anyhow::Result<Vec<Sample>> {
                     n_gpi += 1;
                     if g.time_boot_ms < last_boot_ms {
                         // A reboot: a new clock; keep the flight before it only.
-                        break;
+                        break 'records;
                     }
                     last_boot_ms = g.time_boot_ms;
-                    if let (Some((v, thr)), Some((ta, roll, pitch, yaw))) = (hud, att) {
+                    flush(&mut pending, hud, &mut out);
+                    if let Some((ta, roll, pitch, yaw)) = att {
                         // An attitude older than 0.5 s of flight is stale.
                         if g.time_boot_ms.saturating_sub(ta) <= 500 {
-                            out.push(Sample {
+                            pending = Some(Sample {
                                 t_s: g.time_boot_ms as f64 * 1e-3,
-                                airspeed_mps: v,
-                                throttle: thr,
+                                airspeed_mps: f64::NAN,
+                                throttle: f64::NAN,
                                 h_m: g.relative_alt as f64 * 1e-3,
+                                v_ned_mps: [
+                                    g.vx as f64 * 1e-2,
+                                    g.vy as f64 * 1e-2,
+                                    g.vz as f64 * 1e-2,
+                                ],
                                 roll_rad: roll,
                                 pitch_rad: pitch,
                                 yaw_rad: yaw,
@@ -94,6 +115,7 @@ pub fn samples_from_tlog(bytes: &[u8]) -> anyhow::Result<Vec<Sample>> {
             }
         }
     }
+    flush(&mut pending, hud, &mut out);
     let mut missing = Vec::new();
     if n_hud == 0 {
         missing.push("airspeed and throttle (no VFR_HUD from the autopilot)");
@@ -148,6 +170,15 @@ pub fn report(f: &ident::Fit) -> String {
         "thrust at full throttle",
         f.thrust_per_throttle_n,
         "N",
+    ));
+    s.push_str(&format!(
+        "  {:<22} {:>10.2} +- {:<8.2} s (first-order, behind the logged throttle)\n",
+        "thrust lag", f.thrust_lag_s.value, f.thrust_lag_s.se
+    ));
+    s.push_str(&format!(
+        "  wind {:.2} m/s north, {:.2} m/s east (wind triangle); logged airspeed {:.4} x the \
+         kinematic true airspeed\n",
+        f.wind_ne_mps.0, f.wind_ne_mps.1, f.airspeed_scale
     ));
     s.push_str(&format!(
         "  from {} samples over {:.0} s of flight: {:.0} s of turns, throttle span {:.0} %, \
