@@ -36,6 +36,9 @@ pub struct LinkArgs {
         default_value = "loss=0.2,duplicate=0.05,corrupt=0.05,latency_ms=20,seed=7"
     )]
     pub fault: String,
+    /// Keep the companion's tlogs of both runs under this directory (`clean/`, `damaged/`).
+    #[arg(long)]
+    pub tlog: Option<PathBuf>,
 }
 
 /// Arguments of `dynsoar bench soak`.
@@ -119,7 +122,7 @@ fn fly(
         .build()?;
     let t0 = Instant::now();
     let handle = rt.spawn(companion::run(opts, None));
-    let mut guided_sent = false;
+    let mut guided_seen = false;
     let mut in_guided = false;
     let mut min_h: Option<f64> = None;
     let mut last_boot_s = 0.0f64;
@@ -138,9 +141,11 @@ fn fly(
             match &e.msg {
                 Some(M::HEARTBEAT(h)) if e.compid == 1 => {
                     in_guided = h.custom_mode == companion::PLANE_MODE_GUIDED;
-                    if !guided_sent {
+                    // As a ground station does over a lossy link: asked again at each
+                    // heartbeat until the vehicle shows GUIDED once.
+                    guided_seen |= in_guided;
+                    if !guided_seen {
                         tap.set_mode(e.sysid, companion::PLANE_MODE_GUIDED);
-                        guided_sent = true;
                     }
                 }
                 Some(M::GLOBAL_POSITION_INT(p)) => {
@@ -203,8 +208,20 @@ pub fn bench_link(a: LinkArgs) -> anyhow::Result<()> {
         a.speedup,
         a.fault
     );
-    let clean = fly(&scenario, a.speedup, a.flight_s, None, None, None)?;
-    let faulty = fly(&scenario, a.speedup, a.flight_s, Some(&a.fault), None, None)?;
+    let keep = |name: &str| {
+        a.tlog
+            .as_ref()
+            .map(|d| (d.join(name), ccfg::TlogFile::default()))
+    };
+    let clean = fly(&scenario, a.speedup, a.flight_s, None, keep("clean"), None)?;
+    let faulty = fly(
+        &scenario,
+        a.speedup,
+        a.flight_s,
+        Some(&a.fault),
+        keep("damaged"),
+        None,
+    )?;
     println!();
     println!("| link | messages received | flight s | engaged s | cycles | energy per cycle, measured / planned | recoveries | values rejected | lowest height in GUIDED |");
     println!("|---|---|---|---|---|---|---|---|---|");
@@ -237,6 +254,9 @@ pub fn bench_link(a: LinkArgs) -> anyhow::Result<()> {
         "wall time: clean {:.0} s, damaged {:.0} s",
         clean.wall_s, faulty.wall_s
     );
+    if let Some(d) = &a.tlog {
+        println!("companion tlogs under {}", d.display());
+    }
     Ok(())
 }
 

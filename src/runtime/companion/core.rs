@@ -807,11 +807,13 @@ impl Companion {
         }
         // Predictive: a dive that could not be pulled out above the floor any more.
         if let Some(m) = self.v.measured() {
-            if self.pull_out_m(&m) < floor {
+            let po = self.pull_out_m(&m);
+            if po < floor {
                 let t = self.flight_now(now);
+                // Within STATUSTEXT's 50 characters with the "DS off: " prefix.
                 self.disengage(
                     &format!(
-                        "height {:.1} m at {:.1} m/s down: pull-out below {floor:.1} m",
+                        "pull-out {po:.1}<{floor:.1} m, h {:.1} m {:.1} m/s dn",
                         m.h_m, -m.climb_mps
                     ),
                     t,
@@ -1091,6 +1093,16 @@ impl Companion {
             ("DS_TAU", self.sensing.response().pitch_tau_s),
             ("DS_KL", self.sensing.response().lift_factor),
         ];
+        // Rate limits, deg/s, once one was identified.
+        let r = self.sensing.response();
+        for (name, v) in [
+            ("DS_RRATE", r.roll_rate_max),
+            ("DS_QRATE", r.pitch_rate_max),
+        ] {
+            if v.is_finite() {
+                vals.push((name, v.to_degrees()));
+            }
+        }
         if let Some(e) = self.sensing.height(self.t_s) {
             vals.push(("DS_HSRC", e.source.code() as f64));
         }

@@ -11,8 +11,11 @@
 //! - `1/tau` is the forgetting least-squares slope `sum(x y) / sum(x^2)` over the samples
 //!   with `|x| <= LINEAR_ERR_RAD` (the linear region);
 //! - `rate_max` is a forgetting mean of `|y|` over the samples with `|x| > LINEAR_ERR_RAD`
-//!   whose rate is below 0.8 of the linear response `|x| / tau` (where a rate limit binds);
-//!   none such: no rate limit.
+//!   whose rate is below 0.8 of the linear response `|x| / tau` (where a rate limit binds)
+//!   and whose target held still over the last three samples (over a late or lossy link a
+//!   target the autopilot has not got yet looks like a slow response), but never below the
+//!   fastest rate seen toward a large error (forgotten slowly: no limit lies below a rate
+//!   the aircraft flew); none such: no rate limit.
 //!
 //! # Load-factor response
 //! The lift this airframe actually produces against the aircraft model's: from eq. 7's
@@ -38,6 +41,9 @@ use crate::physics::dynamics::Aircraft;
 
 /// Tracking error below which an axis is taken to respond linearly, rad.
 pub const LINEAR_ERR_RAD: f64 = 0.15;
+/// Forgetting per large-error sample of the fastest rate seen (a half-life of about 700
+/// samples, half a minute at 25 Hz).
+pub const PEAK_FORGETTING: f64 = 0.999;
 /// Weighted samples (seconds of flight with excitation) before an axis counts as
 /// identified.
 pub const MIN_SAMPLES: f64 = 50.0;
@@ -80,10 +86,14 @@ struct Axis {
     n_lin: f64,
     rate_sum: f64,
     rate_n: f64,
+    /// The fastest rate seen toward a large error, forgotten slowly, rad/s.
+    peak: f64,
 }
 
 impl Axis {
-    fn add(&mut self, x: f64, y: f64, l: f64, default_tau_s: f64) {
+    /// One interval: `x` the error to the target sent last, `x_before` the errors to the
+    /// targets of the samples before it (None: not known), `y` the rate.
+    fn add(&mut self, x: f64, x_before: [Option<f64>; 2], y: f64, l: f64, default_tau_s: f64) {
         if x.abs() <= LINEAR_ERR_RAD {
             self.sxx = l * self.sxx + x * x;
             self.sxy = l * self.sxy + x * y;
@@ -91,7 +101,23 @@ impl Axis {
             self.n_lin = l * self.n_lin + (x.abs() / 0.02).min(1.0);
         } else {
             // A large error: the rate is limited when it is well below the linear
-            // response's `|x| / tau`.
+            // response's `|x| / tau`. Over a late or lossy link the autopilot may still hold
+            // an earlier target, and a target it has not got looks like a slow response:
+            // only a target that held still over the last three samples (moved by less
+            // than a quarter of the error) counts.
+            // No limit lies below a rate this aircraft was seen to fly.
+            if y * x > 0.0 {
+                self.peak = y.abs().max(self.peak * PEAK_FORGETTING);
+            }
+            let [Some(x1), Some(x2)] = x_before else {
+                return;
+            };
+            let steady = [x1, x2]
+                .iter()
+                .all(|&xb| xb * x > 0.0 && (x - xb).abs() <= 0.25 * x.abs());
+            if !steady {
+                return;
+            }
             let tau = self.tau_s().unwrap_or(default_tau_s).max(0.02);
             if y.abs() < 0.8 * x.abs() / tau && y * x > 0.0 {
                 self.rate_sum = l * self.rate_sum + y.abs();
@@ -109,7 +135,7 @@ impl Axis {
     }
 
     fn rate_max(&self) -> Option<f64> {
-        (self.rate_n >= 10.0).then(|| (self.rate_sum / self.rate_n).max(0.05))
+        (self.rate_n >= 10.0).then(|| (self.rate_sum / self.rate_n).max(self.peak).max(0.05))
     }
 }
 
@@ -155,6 +181,8 @@ pub struct ResponseId {
     lift_mp: f64,
     lift_n: f64,
     last: Option<(f64, f64, f64, f64, f64)>,
+    /// The (clipped) targets of the two samples before.
+    last_cmd: [Option<(f64, f64)>; 2],
 }
 
 /// One sample for the identification: the measured state at flight time `t_s` and the
@@ -190,6 +218,7 @@ impl ResponseId {
             lift_mp: 0.0,
             lift_n: 0.0,
             last: None,
+            last_cmd: [None; 2],
         }
     }
 
@@ -212,12 +241,27 @@ impl ResponseId {
             return;
         }
         let l = self.forgetting;
-        if let (Some(rc), Some(pc)) = (s.roll_cmd_rad, s.pitch_cmd_rad) {
-            let (rc, pc) = limits.clip(rc, pc);
-            self.roll
-                .add(rc - r0, (s.roll_rad - r0) / dt, l, self.default_tau_s);
-            self.pitch
-                .add(pc - p0, (s.pitch_rad - p0) / dt, l, self.default_tau_s);
+        let cmd = match (s.roll_cmd_rad, s.pitch_cmd_rad) {
+            (Some(rc), Some(pc)) => Some(limits.clip(rc, pc)),
+            _ => None,
+        };
+        let before = self.last_cmd;
+        self.last_cmd = [cmd, before[0]];
+        if let Some((rc, pc)) = cmd {
+            self.roll.add(
+                rc - r0,
+                before.map(|b| b.map(|b| b.0 - r0)),
+                (s.roll_rad - r0) / dt,
+                l,
+                self.default_tau_s,
+            );
+            self.pitch.add(
+                pc - p0,
+                before.map(|b| b.map(|b| b.1 - p0)),
+                (s.pitch_rad - p0) / dt,
+                l,
+                self.default_tau_s,
+            );
         }
         // Load factor in the vertical plane, at the interval's midpoint.
         let v = 0.5 * (v0 + s.airspeed_mps);
@@ -407,7 +451,24 @@ mod tests {
 
     /// Fly a first-order, rate-limited attitude against square-wave targets and identify.
     fn fly_identify(tau: f64, rate: f64, limits: AttitudeLimits) -> Response {
+        fly_identify_over_link(tau, rate, limits, 0, 0.0, 0.0)
+    }
+
+    /// [`fly_identify`] with the targets reaching the autopilot `delay` samples late, each
+    /// lost with probability `loss` (the autopilot then holds the last one it got), and a
+    /// sweep of amplitude `sweep_rad` (period 2.5 s) added to them, as a cycle's targets move.
+    fn fly_identify_over_link(
+        tau: f64,
+        rate: f64,
+        limits: AttitudeLimits,
+        delay: usize,
+        loss: f64,
+        sweep_rad: f64,
+    ) -> Response {
         let ac = Aircraft::paper();
+        let mut sent: Vec<(f64, f64)> = Vec::new();
+        let mut held = (0.0, 0.05);
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
         let mut id = ResponseId::new(0.999, 0.25);
         let (mut r, mut p) = (0.0f64, 0.05f64);
         let dt = 0.04;
@@ -417,8 +478,24 @@ mod tests {
             let big = (k / 100) % 4 == 3;
             let amp = if big { 0.6 } else { 0.1 };
             let s = if (k / 25) % 2 == 0 { 1.0 } else { -1.0 };
-            let (rc, pc) = (s * amp, 0.05 + 0.5 * s * amp);
-            let (rca, pca) = limits.clip(rc, pc);
+            let w = std::f64::consts::TAU * t / 2.5;
+            let (rc, pc) = (
+                s * amp + sweep_rad * w.sin(),
+                0.05 + 0.5 * s * amp + 0.5 * sweep_rad * (w + 1.0).sin(),
+            );
+            sent.push((rc, pc));
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            let u = (seed >> 11) as f64 / ((1u64 << 53) as f64);
+            let lost = u < loss;
+            if let (false, Some(&got)) = (
+                lost,
+                sent.len().checked_sub(1 + delay).and_then(|i| sent.get(i)),
+            ) {
+                held = got;
+            }
+            let (rca, pca) = limits.clip(held.0, held.1);
             let sub = 8;
             for _ in 0..sub {
                 let h = dt / sub as f64;
@@ -454,6 +531,36 @@ mod tests {
         // A different aircraft: a quicker one.
         let q = fly_identify(0.15, 3.0, AttitudeLimits::NONE);
         assert!(q.roll_tau_s < 0.25, "{q:?}");
+    }
+
+    #[test]
+    fn a_late_and_lossy_link_does_not_look_like_a_rate_limit() {
+        // 20 % of the targets lost, the rest one sample late, targets sweeping as in a
+        // cycle; no rate limit.
+        let r = fly_identify_over_link(0.27, 50.0, AttitudeLimits::NONE, 1, 0.2, 0.9);
+        // The pitch targets swing half as far as the roll ones: it flew 2.5 rad/s at most.
+        assert!(r.pitch_rate_max > 2.0 && r.roll_rate_max > 3.0, "{r:?}");
+        assert!(r.pitch_tau_s < 0.27 * 1.5, "{r:?}");
+        let (fast, slow) = (
+            pull_out_min_height_m(
+                &Aircraft::paper(),
+                G_MPS2,
+                &fly_identify(0.27, 50.0, AttitudeLimits::NONE),
+                &AttitudeLimits::NONE,
+                &dive(),
+            ),
+            pull_out_min_height_m(
+                &Aircraft::paper(),
+                G_MPS2,
+                &r,
+                &AttitudeLimits::NONE,
+                &dive(),
+            ),
+        );
+        assert!(
+            fast - slow < 1.0,
+            "pull-out {slow} m over the link, {fast} m without"
+        );
     }
 
     #[test]

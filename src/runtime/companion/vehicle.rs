@@ -140,8 +140,13 @@ pub struct StreamStat {
     window_count: u32,
 }
 
-/// Length of the window the stream rates are measured over, s of flight time.
+/// Shortest window the stream rates are measured over, s of flight time.
 pub const RATE_WINDOW_S: f64 = 2.0;
+/// Messages a window holds at least before it closes (unless it reaches
+/// [`RATE_WINDOW_MAX_S`]): a 1 Hz stream over a lossy link is not judged on two messages.
+pub const RATE_WINDOW_MESSAGES: u32 = 4;
+/// Longest window, s of flight time.
+pub const RATE_WINDOW_MAX_S: f64 = 10.0;
 
 impl StreamStat {
     fn arrive(&mut self, t_s: f64) {
@@ -151,7 +156,11 @@ impl StreamStat {
                 self.window_start_s = Some(t_s);
                 self.window_count = 0;
             }
-            Some(t0) if t_s - t0 >= RATE_WINDOW_S => {
+            Some(t0)
+                if t_s - t0 >= RATE_WINDOW_MAX_S
+                    || (t_s - t0 >= RATE_WINDOW_S
+                        && self.window_count + 1 >= RATE_WINDOW_MESSAGES) =>
+            {
                 self.rate_hz = Some((self.window_count + 1) as f64 / (t_s - t0));
                 self.window_start_s = Some(t_s);
                 self.window_count = 0;
@@ -165,11 +174,12 @@ impl StreamStat {
     }
 
     /// The rate at flight time `t_s`: the measured one, lowered when nothing arrived for
-    /// longer than a window (a stream that stopped reads as slow, not as its old rate).
+    /// longer than a window and four of its own intervals (a stream that stopped reads as
+    /// slow, not as its old rate; a slow stream that lost two messages has not stopped).
     pub fn rate_at(&self, t_s: f64) -> Option<f64> {
         let r = self.rate_hz?;
         let since = t_s - self.last_s?;
-        if since > RATE_WINDOW_S {
+        if since > RATE_WINDOW_S.max(4.0 / r.max(1e-3)) {
             Some(r.min(1.0 / since))
         } else {
             Some(r)
@@ -473,5 +483,36 @@ mod tests {
         assert!((r - 25.0).abs() < 1.0, "{r}");
         assert!(s.rate_at(14.0).unwrap() <= 0.1);
         assert!(v.stream(Stream::Wind).rate_at(4.0).is_none());
+    }
+
+    #[test]
+    fn a_slow_stream_over_a_lossy_link_reads_near_its_delivered_rate() {
+        // SYSTEM_TIME at 1 Hz with two messages in a row lost now and then (every tenth
+        // and eleventh): over two seconds, or after two seconds without a message, that
+        // would read 0.3-0.5 Hz; the window waits for enough messages and a stop takes four
+        // intervals.
+        let mut v = VehicleState::new();
+        let m = apm::MavMessage::SYSTEM_TIME(apm::SYSTEM_TIME_DATA {
+            time_unix_usec: 1_700_000_000_000_000,
+            time_boot_ms: 0,
+        });
+        let mut lowest = f64::INFINITY;
+        for k in 0..200u32 {
+            if k % 10 == 4 || k % 10 == 5 {
+                continue;
+            }
+            let t = f64::from(k);
+            v.ingest(&m, t);
+            // Judged at any time, also just before the next message arrives.
+            for dt in [0.0, 0.5, 0.99, 1.99, 2.99] {
+                if let Some(r) = v.stream(Stream::Time).rate_at(t + dt) {
+                    if k % 10 == 3 || dt < 0.995 {
+                        lowest = lowest.min(r);
+                    }
+                }
+            }
+        }
+        // 80 % delivered: never judged below half the requested rate.
+        assert!(lowest > 0.6, "{lowest}");
     }
 }
