@@ -5,6 +5,7 @@
 use anyhow::Context;
 use dynsoar::config::aircraft;
 use dynsoar::optim::atlas::{Atlas, BuildInfo, Entry, Key};
+use dynsoar::optim::symmetry::Symmetry;
 use dynsoar::optim::{problem_with_sun, CycleProblem, OcpSettings};
 use dynsoar::physics::sun::paper_sun;
 use dynsoar::physics::wind::{WindField, WindProfile};
@@ -51,9 +52,14 @@ pub struct BuildArgs {
     /// Continuation rounds between neighbouring conditions after the search (0: none).
     #[arg(long, default_value_t = 3)]
     pub rounds: usize,
-    /// Neighbours each condition continues from.
+    /// Neighbours each condition continues from (images under the problem's symmetries
+    /// count: a mirror image, a calm cycle turned to another sun azimuth).
     #[arg(long, default_value_t = 4)]
     pub neighbours: usize,
+    /// Start from this atlas's entries instead of searching again (conditions it lacks are
+    /// searched); the continuation then improves them.
+    #[arg(long)]
+    pub from: Option<PathBuf>,
 }
 
 /// Arguments of `dynsoar atlas check`.
@@ -202,9 +208,14 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
         control_rate_weight_w: ocp.control_rate_weight_w,
         tf_bounds_s: [ocp.tf_min_s, ocp.tf_max_s],
         command: format!(
-            "dynsoar atlas build --settings {label} --rounds {}{}",
+            "dynsoar atlas build --settings {label} --rounds {} --neighbours {}{}{}",
             a.rounds,
-            a.limit.map(|n| format!(" --limit {n}")).unwrap_or_default()
+            a.neighbours,
+            a.limit.map(|n| format!(" --limit {n}")).unwrap_or_default(),
+            a.from
+                .as_ref()
+                .map(|f| format!(" --from {}", f.display()))
+                .unwrap_or_default()
         ),
     };
     let problems: Vec<CycleProblem> = conds
@@ -235,14 +246,42 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
             .with_context(|| format!("writing {}", out.display()))?;
         Ok(atlas.entries.len())
     };
-    // 1. The exhaustive search of every condition (conditions in parallel).
-    let pb = super::day::progress(problems.len() as u64, "atlas search");
+    // 0. The entries of an earlier atlas, matched to the grid by their key.
+    let earlier: Vec<Option<dynsoar::optim::CycleSolution>> = match &a.from {
+        Some(f) => {
+            let old = Atlas::load(f, &ac.aircraft(), ocp.nodes)?;
+            let found: Vec<_> = keys
+                .iter()
+                .map(|k| {
+                    old.entries
+                        .iter()
+                        .find(|e| e.key.distance(k) < 1e-6)
+                        .map(|e| e.cycle())
+                })
+                .collect();
+            eprintln!(
+                "{}: {} of {} conditions found",
+                f.display(),
+                found.iter().filter(|e| e.is_some()).count(),
+                keys.len()
+            );
+            found
+        }
+        None => vec![None; keys.len()],
+    };
+    // 1. The exhaustive search of every condition not given (conditions in parallel).
+    let todo = earlier.iter().filter(|e| e.is_none()).count();
+    let pb = super::day::progress(todo as u64, "atlas search");
     let found: Vec<Option<dynsoar::optim::CycleSolution>> =
         pool.install(|| {
             problems
                 .par_iter()
                 .zip(conds.par_iter())
-                .map(|(p, c)| {
+                .zip(earlier.par_iter())
+                .map(|((p, c), old)| {
+                    if let Some(o) = old {
+                        return Some(o.clone());
+                    }
                     let r = search_cycle(p, &[], &set);
                     pb.inc(1);
                     match r {
@@ -278,14 +317,25 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
     // 2. Continuation: every condition re-solved warm from its nearest conditions' best
     // cycles, in rounds, until none improves.
     if a.rounds > 0 {
-        let neighbours: Vec<Vec<usize>> = (0..keys.len())
+        // Neighbours by the distance of their nearest image under the problem's symmetries
+        // (a condition's own mirror image included).
+        let keys = &keys;
+        let neighbours: Vec<Vec<(usize, Symmetry)>> = (0..keys.len())
             .map(|i| {
-                let mut d: Vec<(f64, usize)> = (0..keys.len())
-                    .filter(|&j| j != i)
-                    .map(|j| (keys[i].distance(&keys[j]), j))
+                let mut d: Vec<(f64, usize, Symmetry)> = (0..keys.len())
+                    .flat_map(|j| {
+                        keys[j]
+                            .symmetries_to(&keys[i])
+                            .into_iter()
+                            .filter(move |s| j != i || !s.is_identity())
+                            .map(move |s| (keys[i].distance(&keys[j].mapped(&s)), j, s))
+                    })
                     .collect();
                 d.sort_by(|x, y| x.0.total_cmp(&y.0));
-                d.into_iter().take(a.neighbours).map(|(_, j)| j).collect()
+                d.into_iter()
+                    .take(a.neighbours)
+                    .map(|(_, j, s)| (j, s))
+                    .collect()
             })
             .collect();
         let pb = super::day::progress((problems.len() * a.rounds) as u64, "atlas continuation");

@@ -12,6 +12,7 @@ use dynsoar::optim::quality::{
     Condition, CycleRecord, SettingsKind, BEST_KNOWN_FORMAT, BEST_KNOWN_VERSION,
 };
 use dynsoar::optim::search::{continuation, reintegrate, search_cycle, SearchSettings};
+use dynsoar::optim::symmetry::Symmetry;
 use dynsoar::optim::{solve_cycle, CycleProblem, CycleSolution, SqpSettings};
 use dynsoar::physics::sun::paper_sun;
 use dynsoar::runtime::companion::planner::{self, PlanRequest};
@@ -312,7 +313,10 @@ fn search(a: SearchArgs) -> anyhow::Result<()> {
     write_file(&a, &ac, &comp, &cases, &slots, earlier.as_ref(), &set)?;
     // Continuation, DS and no-DS problems separately (same neighbour lists).
     let ds_problems: Vec<CycleProblem> = slots[..n].iter().map(|s| s.problem.clone()).collect();
-    let nb = neighbours(&cases, &ds_problems, a.neighbours);
+    let nb: Vec<Vec<(usize, Symmetry)>> = neighbours(&cases, &ds_problems, a.neighbours)
+        .into_iter()
+        .map(|v| v.into_iter().map(|j| (j, Symmetry::IDENTITY)).collect())
+        .collect();
     for half in [0usize, 1] {
         let range = half * n..(half + 1) * n;
         let problems: Vec<CycleProblem> = slots[range.clone()]

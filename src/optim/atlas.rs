@@ -15,7 +15,10 @@
 //!   no axis of its own; a log law maps to its own pair);
 //! - the clearance `h_min`.
 //!
-//! The distance is Euclidean in these features divided by [`FEATURE_SCALE`].
+//! The distance is Euclidean in these features divided by [`FEATURE_SCALE`]. An entry also
+//! serves the conditions it maps to under the problem's symmetries
+//! ([`super::symmetry`]): its mirror image across the wind axis, and in calm air every
+//! azimuth of the sun.
 //!
 //! # File (JSON)
 //! `format`, the aircraft [`fingerprint`], `nodes` (`M`), the settings of the search
@@ -24,10 +27,14 @@
 //! [`Atlas::load`] with an error naming the file; callers then solve without it.
 
 use super::starts::Seed;
+use super::symmetry::Symmetry;
 use super::{CycleProblem, CycleSolution, Multipliers, SolveStatus};
 use crate::physics::dynamics::{Aircraft, Control, State};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+
+/// Wind speed at 20 m below which a condition is calm, m/s.
+pub const CALM_V20_MPS: f64 = 0.05;
 
 /// Largest scaled distance ([`Key::distance`]) at which an entry is used as a start.
 pub const MAX_SEED_DISTANCE: f64 = 8.0;
@@ -91,6 +98,57 @@ impl Key {
 
     fn is_finite(&self) -> bool {
         self.features().iter().all(|v| v.is_finite())
+    }
+
+    /// Whether the air is calm (no wind axis: the sun's azimuth is free).
+    pub fn is_calm(&self) -> bool {
+        self.v20_mps < CALM_V20_MPS
+    }
+
+    /// This key under a symmetry (the sun vector mapped).
+    pub fn mapped(&self, s: &Symmetry) -> Key {
+        Key {
+            sun: s.vector(self.sun),
+            ..*self
+        }
+    }
+
+    /// The symmetries that may carry a cycle of these conditions toward `target`'s: the
+    /// identity and the mirror; when both are calm, each turned so that the sun's azimuth
+    /// is `target`'s.
+    pub fn symmetries_to(&self, target: &Key) -> Vec<Symmetry> {
+        let mut out = vec![
+            Symmetry::IDENTITY,
+            Symmetry {
+                mirror: true,
+                turn_rad: 0.0,
+            },
+        ];
+        let horizontal = |v: &[f64; 3]| v[0].hypot(v[1]);
+        if self.is_calm()
+            && target.is_calm()
+            && horizontal(&self.sun) > 1e-6
+            && horizontal(&target.sun) > 1e-6
+        {
+            let az = |v: [f64; 3]| v[0].atan2(v[1]);
+            let want = az(target.sun);
+            for mirror in [false, true] {
+                let m = Symmetry {
+                    mirror,
+                    turn_rad: 0.0,
+                };
+                let have = az(m.vector(self.sun));
+                let d = want - have;
+                let turn = d - std::f64::consts::TAU * (d / std::f64::consts::TAU).round();
+                if turn.abs() > 1e-9 {
+                    out.push(Symmetry {
+                        mirror,
+                        turn_rad: turn,
+                    });
+                }
+            }
+        }
+        out
     }
 }
 
@@ -353,24 +411,47 @@ impl Atlas {
 
     /// The `k` entries nearest to `problem`'s conditions within [`MAX_SEED_DISTANCE`],
     /// nearest first, as seeds (none when the atlas does not serve the problem: a far entry
-    /// costs iterations and brings no better basin).
+    /// costs iterations and brings no better basin). Each entry is compared as stored and
+    /// under the problem's symmetries ([`Key::symmetries_to`]: mirrored, and in calm air
+    /// turned to the problem's sun azimuth); the nearest image is the seed.
     pub fn nearest(&self, problem: &CycleProblem, k: usize) -> Vec<Seed> {
         if !self.serves(problem) {
             return Vec::new();
         }
         let key = Key::of(problem);
-        let mut d: Vec<(f64, &Entry)> = self
+        let mut d: Vec<(f64, Symmetry, &Entry)> = self
             .entries
             .iter()
-            .map(|e| (key.distance(&e.key), e))
+            .map(|e| {
+                e.key
+                    .symmetries_to(&key)
+                    .into_iter()
+                    // Ties go to the simpler map.
+                    .map(|s| {
+                        let ops = u8::from(s.mirror) + u8::from(s.turn_rad != 0.0);
+                        (key.distance(&e.key.mapped(&s)) + 1e-9 * f64::from(ops), s)
+                    })
+                    .min_by(|a, b| a.0.total_cmp(&b.0))
+                    .map_or((f64::INFINITY, Symmetry::IDENTITY, e), |(dist, s)| {
+                        (dist, s, e)
+                    })
+            })
             .collect();
         d.sort_by(|a, b| a.0.total_cmp(&b.0));
         d.into_iter()
-            .filter(|(dist, _)| *dist <= MAX_SEED_DISTANCE)
+            .filter(|(dist, _, _)| *dist <= MAX_SEED_DISTANCE)
             .take(k)
-            .map(|(dist, e)| Seed {
-                label: format!("atlas {:.0} s d {dist:.2}", e.tf_s),
-                cycle: e.cycle(),
+            .map(|(dist, sym, e)| {
+                let (cycle, _) = sym.cycle(&e.cycle());
+                let how = if sym.is_identity() {
+                    String::new()
+                } else {
+                    format!(" {}", sym.describe())
+                };
+                Seed {
+                    label: format!("atlas {:.0} s d {dist:.2}{how}", e.tf_s),
+                    cycle,
+                }
             })
             .collect()
     }
@@ -447,5 +528,76 @@ mod tests {
         let (k1, k2) = (Key::of(&p1), Key::of(&p2));
         assert!(k1.distance(&k2) < 1e-6, "{k1:?} {k2:?}");
         assert!((k1.exponent - 0.25).abs() < 1e-6 && (k1.v20_mps - 8.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn an_entry_serves_its_mirror_image_and_in_calm_air_every_sun_azimuth() {
+        use crate::physics::wind::{WindField, WindProfile};
+        let ac = Aircraft::paper();
+        let mut ocp = super::super::OcpSettings::for_aircraft(&ac);
+        ocp.nodes = 30;
+        let sun = crate::physics::sun::paper_sun(45.0, 180.0, 8.0);
+        let wind = |v: f64| {
+            WindField::new(WindProfile::PowerLaw {
+                v_ref_mps: v,
+                h_ref_m: 20.0,
+                exponent: 0.25,
+            })
+        };
+        let sqp = super::super::SqpSettings {
+            multistart: false,
+            ..Default::default()
+        };
+        for v in [8.0, 0.0] {
+            let p = super::super::problem_with_sun(ac, wind(v), &sun, 1.0, ocp.clone());
+            let sol = super::super::solve_cycle(&p, &sqp, None).unwrap();
+            let mut atlas = Atlas::new(&ac, 30, BuildInfo::default());
+            atlas.entries.push(Entry::from_solution(Key::of(&p), &sol));
+            // The same conditions with the sun mirrored across the wind axis.
+            let mut q = p.clone();
+            q.sun_dir[1] = -q.sun_dir[1];
+            let seeds = atlas.nearest(&q, 1);
+            assert_eq!(seeds.len(), 1);
+            if v > 0.0 {
+                assert!(seeds[0].label.contains("mirrored"), "{}", seeds[0].label);
+                assert_eq!(seeds[0].cycle.turn_sign, -sol.turn_sign);
+            } else {
+                // Calm: the mirror or a turn of the same sense, both exact.
+                let l = &seeds[0].label;
+                assert!(l.contains("mirrored") || l.contains("turned"), "{l}");
+            }
+            assert!(seeds[0].label.contains("d 0.00"), "{}", seeds[0].label);
+            if v == 0.0 {
+                // Calm: the sun turned 100 deg round is served by a turned entry.
+                let mut r = p.clone();
+                let t = Symmetry {
+                    mirror: false,
+                    turn_rad: 100f64.to_radians(),
+                };
+                r.sun_dir = t.vector(p.sun_dir);
+                let seeds = atlas.nearest(&r, 1);
+                assert!(seeds[0].label.contains("turned"), "{}", seeds[0].label);
+                assert!(seeds[0].label.contains("d 0.00"), "{}", seeds[0].label);
+                let chk = super::super::search::reintegrate(&r, &seeds[0].cycle, 4);
+                let own = super::super::search::reintegrate(&p, &sol, 4);
+                // The turn applied differs from 100 deg by at most half an interval's turn.
+                assert!(
+                    (chk.avg_net_power_w - own.avg_net_power_w).abs() < 1.0,
+                    "{} W against {} W",
+                    chk.avg_net_power_w,
+                    own.avg_net_power_w
+                );
+            } else {
+                // In wind no turn is a symmetry.
+                let mut r = p.clone();
+                r.sun_dir = Symmetry {
+                    mirror: false,
+                    turn_rad: 1.0,
+                }
+                .vector(p.sun_dir);
+                let seeds = atlas.nearest(&r, 1);
+                assert!(seeds.is_empty() || !seeds[0].label.contains("turned"));
+            }
+        }
     }
 }

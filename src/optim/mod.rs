@@ -40,6 +40,7 @@ pub mod quality;
 pub mod search;
 pub mod sqp;
 pub mod starts;
+pub mod symmetry;
 pub mod transcription;
 
 use crate::physics::dynamics::{Aircraft, Control, FlightModel, State};

@@ -25,6 +25,7 @@
 //! its best; rounds repeat until none improves (or a round limit).
 
 use super::guess::{self, Start};
+use super::symmetry::Symmetry;
 use super::transcription::{Transcription, STATE_SCALE};
 use super::{
     solve_cycle, CycleProblem, CycleSolution, Multipliers, OptimError, SolveStatus, SqpSettings,
@@ -420,14 +421,15 @@ pub fn search_cycle(
 }
 
 /// The continuation between neighbouring problems (module docs). `best[i]` is problem `i`'s
-/// best cycle so far (updated in place), `neighbours[i]` the indices of its neighbours. Each
-/// round re-solves every problem warm from every neighbour's best of the previous round (in
-/// parallel on the current rayon pool) and keeps a valid cycle better by more than
+/// best cycle so far (updated in place), `neighbours[i]` its neighbours: an index and the
+/// symmetry ([`super::symmetry`]) that carries that neighbour's cycle toward problem `i`'s
+/// conditions. Each round re-solves every problem warm from every neighbour's best of the
+/// previous round, mapped (in parallel on the current rayon pool) and keeps a valid cycle better by more than
 /// `max(0.01 W, 1e-4 |P|)`; rounds repeat until none improves or `max_rounds`. `tick` is
 /// called once per problem per round. Returns the number of improvements.
 pub fn continuation(
     problems: &[CycleProblem],
-    neighbours: &[Vec<usize>],
+    neighbours: &[Vec<(usize, Symmetry)>],
     best: &mut [Option<CycleSolution>],
     set: &SearchSettings,
     max_rounds: usize,
@@ -446,11 +448,12 @@ pub fn continuation(
                     return None;
                 };
                 let mut changed = false;
-                for &j in nb {
+                for &(j, sym) in nb {
                     let Some(Some(w)) = snapshot.get(j) else {
                         continue;
                     };
-                    let Ok(Some((sol, chk))) = solve_from(&problems[i], w, set) else {
+                    let (w, _) = sym.cycle(w);
+                    let Ok(Some((sol, chk))) = solve_from(&problems[i], &w, set) else {
                         continue;
                     };
                     let margin = |b: &CycleSolution| {
