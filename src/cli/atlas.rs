@@ -203,20 +203,29 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
         conds.truncate(n);
     }
     let ocp = ocp_of(a.settings, &ac);
+    let old = match &a.from {
+        Some(f) => Some(Atlas::load(f, &ac.aircraft(), ocp.nodes)?),
+        None => None,
+    };
+    let this = format!(
+        "dynsoar atlas build --settings {label} --rounds {} --neighbours {}{}{}",
+        a.rounds,
+        a.neighbours,
+        a.limit.map(|n| format!(" --limit {n}")).unwrap_or_default(),
+        a.from
+            .as_ref()
+            .map(|f| format!(" --from {}", f.display()))
+            .unwrap_or_default()
+    );
     let info = BuildInfo {
         settings: label.into(),
         control_rate_weight_w: ocp.control_rate_weight_w,
         tf_bounds_s: [ocp.tf_min_s, ocp.tf_max_s],
-        command: format!(
-            "dynsoar atlas build --settings {label} --rounds {} --neighbours {}{}{}",
-            a.rounds,
-            a.neighbours,
-            a.limit.map(|n| format!(" --limit {n}")).unwrap_or_default(),
-            a.from
-                .as_ref()
-                .map(|f| format!(" --from {}", f.display()))
-                .unwrap_or_default()
-        ),
+        // The whole recipe: what built the earlier atlas, then this.
+        command: match &old {
+            Some(o) => format!("{} && {this}", o.build.command),
+            None => this,
+        },
     };
     let problems: Vec<CycleProblem> = conds
         .iter()
@@ -247,9 +256,8 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
         Ok(atlas.entries.len())
     };
     // 0. The entries of an earlier atlas, matched to the grid by their key.
-    let earlier: Vec<Option<dynsoar::optim::CycleSolution>> = match &a.from {
-        Some(f) => {
-            let old = Atlas::load(f, &ac.aircraft(), ocp.nodes)?;
+    let earlier: Vec<Option<dynsoar::optim::CycleSolution>> = match (&a.from, &old) {
+        (Some(f), Some(old)) => {
             let found: Vec<_> = keys
                 .iter()
                 .map(|k| {
@@ -267,7 +275,7 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
             );
             found
         }
-        None => vec![None; keys.len()],
+        _ => vec![None; keys.len()],
     };
     // 1. The exhaustive search of every condition not given (conditions in parallel).
     let todo = earlier.iter().filter(|e| e.is_none()).count();

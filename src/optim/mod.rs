@@ -556,7 +556,7 @@ pub enum OptimError {
 }
 
 /// Atlas entries a cold multistart starts from (the nearest ones).
-pub const ATLAS_SEEDS: usize = 2;
+pub const ATLAS_SEEDS: usize = 3;
 
 /// Atlas entries a warm-started solve also starts from (the nearest one): a neighbour's
 /// cycle (the previous time of a day sweep) can hold the solve in a basin the atlas knows to
