@@ -206,6 +206,10 @@ struct BenchArgs {
     /// `bench scenarios`: write the companion tlogs here.
     #[arg(long)]
     tlog_dir: Option<PathBuf>,
+    /// `bench scenarios`: also search the best cycle that exists in each scenario's true
+    /// conditions and the autopilot's loiter it must beat (tens of seconds per scenario).
+    #[arg(long)]
+    best_known: bool,
 }
 
 fn main() {
@@ -514,7 +518,14 @@ fn bench_scenarios(b: &BenchArgs) -> Result<()> {
             o.duration_s,
             o.speedup
         );
-        let r = runner::fly_scenario(p, &o).with_context(|| format!("flying {}", p.display()))?;
+        let mut r =
+            runner::fly_scenario(p, &o).with_context(|| format!("flying {}", p.display()))?;
+        if b.best_known {
+            eprintln!("dynsoar-sitl bench scenarios: searching the best cycle of {}", p.display());
+            r.best = Some(
+                runner::best_known(p, &o).with_context(|| format!("searching {}", p.display()))?,
+            );
+        }
         println!("{}", serde_json::to_string(&r)?);
         reports.push(r);
     }

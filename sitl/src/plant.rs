@@ -289,6 +289,11 @@ impl Plant {
         self.model.mechanical_energy_j(&self.state)
     }
 
+    /// The sun at the aircraft now (ENU, attenuated), as the plant's solar power uses it.
+    pub fn sun(&self) -> Sun {
+        self.sun
+    }
+
     /// Simulated UTC, Unix s.
     pub fn unix_s(&self) -> f64 {
         self.start_unix_s + self.t_s

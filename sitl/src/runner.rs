@@ -190,6 +190,109 @@ pub struct ScenarioReport {
     pub last_text: Option<String>,
     /// Wall time of the flight with the companion, s.
     pub wall_s: f64,
+    /// The best cycle that exists in the scenario's true conditions against the loiter
+    /// (`--best-known`; None when not searched).
+    pub best: Option<ScenarioBest>,
+}
+
+/// What exists to be gained in a scenario: the best-known cycles of the companion's own cycle
+/// problem posed in the scenario's true wind and sun at the start (the planner's settings and
+/// the autopilot's limits, as the companion would pose them with a perfect estimate), found by
+/// the exhaustive search ([`dynsoar::optim::search::search_cycle`]), and the autopilot's own
+/// loiter in the same conditions ([`dynsoar::physics::loiter::loiter_power`]: its cruise speed,
+/// loiter radius and height), which is what the companion must beat.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ScenarioBest {
+    /// Best DS cycle, average net power, W (None: no valid cycle found).
+    pub ds_w: Option<f64>,
+    /// Its cycle time, s.
+    pub ds_tf_s: Option<f64>,
+    /// Best cycle of the same problem without wind (the paper's no-DS figure), W.
+    pub no_ds_w: Option<f64>,
+    /// The autopilot's loiter in the same wind and sun, average net power, W (None: the
+    /// circle cannot be held).
+    pub loiter_w: Option<f64>,
+    /// Wall time of the search, s.
+    pub search_s: f64,
+}
+
+impl ScenarioBest {
+    /// The best-known DS cycle's gain over the loiter, W.
+    pub fn gain_w(&self) -> Option<f64> {
+        Some(self.ds_w? - self.loiter_w?)
+    }
+}
+
+/// Search the best cycle that exists in `path`'s true conditions with the companion settings
+/// of `o` ([`ScenarioBest`]). Slow: tens of seconds per scenario.
+pub fn best_known(path: &Path, o: &FlightOptions) -> Result<ScenarioBest> {
+    use dynsoar::optim::search::{search_cycle, SearchSettings};
+    use dynsoar::physics::loiter::{loiter_power, Loiter};
+    use dynsoar::runtime::companion::planner;
+    let t0 = Instant::now();
+    let setup = build(path, &BuildOptions::default())?;
+    let sc = &setup.sc;
+    let resolved = crate::resolve_scenario(path);
+    let af = sc.load_aircraft(&resolved).map_err(|e| anyhow!("{e}"))?;
+    let config = dynsoar::config::companion::load_or_default(o.companion_config.as_deref())
+        .map_err(|e| anyhow!("{e}"))?;
+    // The planner's aircraft inside the autopilot's limits (as `limits::Envelope` tightens it).
+    let ap = &sc.autopilot;
+    let mut planner_ac = af.clone();
+    planner_ac.bank_max_deg = af.bank_max_deg.min(ap.roll_limit_deg);
+    planner_ac.v_min_mps = af.v_min_mps.max(ap.airspeed_min_mps);
+    planner_ac.thrust_max_n = af.thrust_max_n * ap.throttle_max.clamp(0.0, 1.0);
+    let comp = config.cycle_settings();
+    let sun = setup.sitl.plant.sun();
+    let wind = sc.wind_field();
+    let req = planner::PlanRequest {
+        aircraft: planner_ac.clone(),
+        wind,
+        sun,
+        attenuation: 1.0,
+        h_clearance_m: comp.h_clearance_m,
+        nodes: comp.nodes,
+        control_rate_weight_w: comp.control_rate_weight_w,
+        objective: dynsoar::optim::Objective::default(),
+        max_iter: config.planner.max_iter,
+        deadline: Instant::now() + Duration::from_secs(3600),
+        with_no_wind: false,
+        soc: 1.0,
+        warm: None,
+        warm_no_wind: None,
+    };
+    let problem = planner::problem(&req);
+    let set = SearchSettings::default();
+    let best_of = |p: &dynsoar::optim::CycleProblem| {
+        search_cycle(p, &[], &set)
+            .ok()
+            .and_then(|o| o.best)
+            .map(|b| (b.avg_net_power_w, b.tf_s))
+    };
+    let ds = best_of(&problem);
+    let no_ds = best_of(&problem.without_wind());
+    let model = dynsoar::physics::dynamics::FlightModel::new(planner_ac.aircraft(), wind);
+    let loiter = Loiter {
+        v_mps: ap.cruise_speed_mps,
+        h_m: ap.loiter_height_m,
+        radius_m: ap.loiter_radius_m.abs(),
+        turn_sign: ap.loiter_radius_m.signum(),
+    };
+    let loiter_w = loiter_power(
+        &model,
+        sun.dir_wind_frame(wind.from_rad),
+        planner::i1_w(&af, &sun, 1.0),
+        &loiter,
+        360,
+    )
+    .map(|l| l.avg_net_power_w);
+    Ok(ScenarioBest {
+        ds_w: ds.map(|d| d.0),
+        ds_tf_s: ds.map(|d| d.1),
+        no_ds_w: no_ds.map(|d| d.0),
+        loiter_w,
+        search_s: t0.elapsed().as_secs_f64(),
+    })
 }
 
 impl ScenarioReport {
@@ -459,6 +562,7 @@ fn report(sc: &ScenarioFile, rec: &Record, base: &Record, wall_s: f64) -> Scenar
             .find(|o| o.name == "STATUSTEXT")
             .map(|o| o.text.clone()),
         wall_s,
+        best: None,
     }
 }
 
@@ -472,8 +576,13 @@ fn opt(v: Option<f64>, digits: usize) -> String {
 /// The markdown table of a set of reports, with the team's targets checked per row.
 pub fn markdown(reports: &[ScenarioReport]) -> String {
     let mut s = String::new();
-    s.push_str("| scenario | conditions | engaged at (s) | engaged after (%) | cycles | E/cycle measured / planned (J) | ratio | min h (m) | battery DS / loiter (J/min) | gain (J/min) | planned gain (W) | state at end |\n");
-    s.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    let with_best = reports.iter().any(|r| r.best.is_some());
+    s.push_str("| scenario | conditions | engaged at (s) | engaged after (%) | cycles | E/cycle measured / planned (J) | ratio | min h (m) | battery DS / loiter (J/min) | gain (J/min) | planned gain (W) | state at end |");
+    s.push_str(if with_best {
+        " best known DS / no-DS / loiter (W) | gain that exists (W) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
+    } else {
+        "\n|---|---|---|---|---|---|---|---|---|---|---|---|\n"
+    });
     for r in reports {
         let ground = if r.ground_contact {
             " GROUND CONTACT"
@@ -500,6 +609,17 @@ pub fn markdown(reports: &[ScenarioReport]) -> String {
                 .and_then(|k| STATE_NAMES.get(k as usize))
                 .unwrap_or(&"-"),
         ));
+        if with_best {
+            let b = r.best.as_ref();
+            s.pop();
+            s.push_str(&format!(
+                " {} / {} / {} | {} |\n",
+                opt(b.and_then(|b| b.ds_w), 1),
+                opt(b.and_then(|b| b.no_ds_w), 1),
+                opt(b.and_then(|b| b.loiter_w), 1),
+                opt(b.and_then(ScenarioBest::gain_w), 1),
+            ));
+        }
     }
     let n = reports.len();
     let engaged = reports.iter().filter(|r| r.engaged_at_s.is_some()).count();
@@ -523,8 +643,31 @@ pub fn markdown(reports: &[ScenarioReport]) -> String {
     s.push_str(&format!(
         "\n{n} scenarios: {engaged} engaged; {frac_ok} engaged >= 80 % after engaging; {ratio_ok} within 15 % of the planned energy per cycle; {gain} with a measured gain over the loiter; {ground} with ground contact.\n"
     ));
+    if with_best {
+        let exists: Vec<&ScenarioReport> = reports
+            .iter()
+            .filter(|r| {
+                r.best
+                    .as_ref()
+                    .and_then(ScenarioBest::gain_w)
+                    .is_some_and(|g| g > GAIN_EXISTS_W)
+            })
+            .collect();
+        let got = exists
+            .iter()
+            .filter(|r| r.gain_j_per_min().is_some_and(|g| g > 0.0))
+            .count();
+        s.push_str(&format!(
+            "{} scenarios where the best-known DS cycle beats the loiter by more than {GAIN_EXISTS_W} W; {got} of them with a measured gain.\n",
+            exists.len()
+        ));
+    }
     s
 }
+
+/// A gain over the loiter below this is not counted as one that exists, W (the companion's
+/// default `DS_GAINMIN`).
+pub const GAIN_EXISTS_W: f64 = 0.5;
 
 /// Every `params/sitl/*.toml` in the repository, sorted by name.
 pub fn shipped_scenarios() -> Result<Vec<PathBuf>> {
@@ -588,5 +731,51 @@ mod tests {
         };
         // From 60 s: 200 J drawn, 50 J of mechanical energy stored = 100 J electrical.
         assert!((r.battery_j_per_min(60.0).unwrap() - 100.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_table_counts_gains_that_exist_against_gains_measured() {
+        let rep = |name: &str, measured_gain: f64, best_gain: Option<f64>| ScenarioReport {
+            name: name.into(),
+            conditions: String::new(),
+            flight_s: 420.0,
+            engaged_at_s: None,
+            engaged_after_frac: None,
+            cycles: 0,
+            e_cycle_measured_j: None,
+            e_cycle_planned_j: None,
+            min_h_m: 30.0,
+            ground_contact: false,
+            window_start_s: 60.0,
+            ds_j_per_min: Some(1000.0 - measured_gain),
+            loiter_j_per_min: Some(1000.0),
+            planned_gain_w: None,
+            loiter_min_h_m: 30.0,
+            last_state: Some(3),
+            last_text: None,
+            wall_s: 1.0,
+            best: best_gain.map(|g| ScenarioBest {
+                ds_w: Some(10.0 + g),
+                ds_tf_s: Some(12.0),
+                no_ds_w: Some(9.0),
+                loiter_w: Some(10.0),
+                search_s: 1.0,
+            }),
+        };
+        let plain = markdown(&[rep("a", 5.0, None)]);
+        assert!(!plain.contains("gain that exists"));
+        let t = markdown(&[
+            rep("a", 5.0, Some(3.0)),
+            rep("b", 0.0, Some(2.0)),
+            rep("c", 0.0, Some(0.2)),
+            rep("d", 0.0, None),
+        ]);
+        // Every row has as many cells as the header.
+        let cells = |l: &str| l.matches('|').count();
+        let lines: Vec<&str> = t.lines().take(6).collect();
+        assert!(lines.iter().all(|l| cells(l) == cells(lines[0])), "{t}");
+        assert!(lines[2].contains("13.0 / 9.0 / 10.0 | 3.0 |"), "{t}");
+        assert!(lines[5].contains("- / - / - | - |"), "{t}");
+        assert!(t.contains("2 scenarios where the best-known DS cycle beats the loiter by more than 0.5 W; 1 of them with a measured gain."), "{t}");
     }
 }

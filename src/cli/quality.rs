@@ -8,7 +8,7 @@ use dynsoar::mission::adapter::OptimSolver;
 use dynsoar::mission::sweep::{day_sweep, WarmPolicy};
 use dynsoar::mission::{Scenario, SolveSettings};
 use dynsoar::optim::quality::{
-    conditions, neighbours, within_tolerance, BestKnownCase, BestKnownFile, CompanionSettings,
+    conditions, neighbours, symmetric_neighbours, within_tolerance, BestKnownCase, BestKnownFile, CompanionSettings,
     Condition, CycleRecord, SettingsKind, BEST_KNOWN_FORMAT, BEST_KNOWN_VERSION,
 };
 use dynsoar::optim::search::{continuation, reintegrate, search_cycle, SearchSettings};
@@ -115,6 +115,15 @@ pub struct SearchArgs {
     /// pieces; the cases it holds are carried over unchanged).
     #[arg(long, requires = "from")]
     pub missing: bool,
+    /// Images per case in the continuation besides its neighbours: the nearest other cases
+    /// mapped by the problem's symmetries (the mirror across the wind axis; in calm air a turn
+    /// about the vertical).
+    #[arg(long, default_value_t = 2)]
+    pub images: usize,
+    /// Skip the per-case search: start the continuation from the `--from` file's cycles
+    /// (a cheap pass that carries the best cycles between neighbours and images).
+    #[arg(long, requires = "from")]
+    pub continuation_only: bool,
 }
 
 /// Arguments of `dynsoar bench quality`.
@@ -277,13 +286,29 @@ fn search(a: SearchArgs) -> anyhow::Result<()> {
         };
         r?.to_solution()
     };
+    let earlier_by = |i: usize| -> Option<String> {
+        let e = earlier
+            .as_ref()?
+            .cases
+            .iter()
+            .find(|e| e.condition == cases[i % n])?;
+        let r = if i < n { e.ds.as_ref() } else { e.no_ds.as_ref() };
+        Some(r?.found_by.clone())
+    };
     eprintln!(
         "quality search: {n} cases ({} problems), {} threads",
         slots.len(),
         a.sel.threads
     );
     let pb = bar(slots.len() as u64, "seeds");
-    let found: Vec<(Option<CycleSolution>, String)> = pool.install(|| {
+    let found: Vec<(Option<CycleSolution>, String)> = if a.continuation_only {
+        (0..slots.len())
+            .map(|i| {
+                (warm_of(i), earlier_by(i).unwrap_or_default())
+            })
+            .collect()
+    } else {
+        pool.install(|| {
         slots
             .par_iter()
             .enumerate()
@@ -298,7 +323,8 @@ fn search(a: SearchArgs) -> anyhow::Result<()> {
                 r
             })
             .collect()
-    });
+        })
+    };
     pb.finish_and_clear();
     for (s, (b, by)) in slots.iter_mut().zip(found) {
         s.best = b;
@@ -313,15 +339,26 @@ fn search(a: SearchArgs) -> anyhow::Result<()> {
     write_file(&a, &ac, &comp, &cases, &slots, earlier.as_ref(), &set)?;
     // Continuation, DS and no-DS problems separately (same neighbour lists).
     let ds_problems: Vec<CycleProblem> = slots[..n].iter().map(|s| s.problem.clone()).collect();
-    let nb: Vec<Vec<(usize, Symmetry)>> = neighbours(&cases, &ds_problems, a.neighbours)
-        .into_iter()
-        .map(|v| v.into_iter().map(|j| (j, Symmetry::IDENTITY)).collect())
-        .collect();
+    let near = neighbours(&cases, &ds_problems, a.neighbours);
     for half in [0usize, 1] {
         let range = half * n..(half + 1) * n;
         let problems: Vec<CycleProblem> = slots[range.clone()]
             .iter()
             .map(|s| s.problem.clone())
+            .collect();
+        // The neighbours as they are, then the images of the nearest others (the no-DS
+        // problems are calm: their images include turns, so they are found on their own keys).
+        let same = |i: usize, j: usize| cases[i].settings == cases[j].settings;
+        let images = symmetric_neighbours(&problems, &same, a.images);
+        let nb: Vec<Vec<(usize, Symmetry)>> = near
+            .iter()
+            .zip(images)
+            .map(|(v, im)| {
+                v.iter()
+                    .map(|&j| (j, Symmetry::IDENTITY))
+                    .chain(im)
+                    .collect()
+            })
             .collect();
         let mut best: Vec<Option<CycleSolution>> = slots[range.clone()]
             .iter()
@@ -413,9 +450,9 @@ fn write_file(
         search: format!(
             "per problem: t_f seeds {:?} s x both senses x 2 shapes solved at M = {} and the best {} \
              refined at the case's M, the previous best as a warm start, {}; \
-             then continuation from the {} nearest cases, at most {} rounds; every cycle \
-             re-integrated at {} RK4 steps per interval (average power within max({} %, {} W), \
-             scaled defect <= {})",
+             then continuation from the {} nearest cases and {} symmetric images, at most {} \
+             rounds; every cycle re-integrated at {} RK4 steps per interval (average power \
+             within max({} %, {} W), scaled defect <= {})",
             set.tf_seeds_s,
             set.coarse_nodes,
             set.refine,
@@ -425,6 +462,7 @@ fn write_file(
                 "no default multistart"
             },
             a.neighbours,
+            a.images,
             a.rounds,
             set.check_substeps,
             set.check_rel * 100.0,

@@ -396,10 +396,82 @@ pub fn neighbours(cases: &[Condition], problems: &[CycleProblem], k: usize) -> V
         .collect()
 }
 
+/// For each problem, the `k` nearest images of the other problems under the cycle problem's
+/// symmetries ([`super::symmetry`]: the mirror across the wind axis and, in calm air, a turn
+/// about the vertical), by the atlas key ([`super::atlas::Key`]); `same(i, j)` says whether
+/// problems `i` and `j` share the settings a mapped cycle needs (aircraft, `M`, clearance).
+/// The identity is left out: [`neighbours`] covers it. On day 180, for one, the morning hour
+/// `12 - k` and the evening hour `12 + k` are each other's mirror image exactly (distance 0).
+pub fn symmetric_neighbours(
+    problems: &[CycleProblem],
+    same: &dyn Fn(usize, usize) -> bool,
+    k: usize,
+) -> Vec<Vec<(usize, super::symmetry::Symmetry)>> {
+    use super::atlas::Key;
+    let keys: Vec<Key> = problems.iter().map(Key::of).collect();
+    (0..problems.len())
+        .map(|i| {
+            let mut d: Vec<(f64, usize, super::symmetry::Symmetry)> = (0..problems.len())
+                .filter(|&j| j != i && same(i, j))
+                .filter_map(|j| {
+                    keys[j]
+                        .symmetries_to(&keys[i])
+                        .into_iter()
+                        .filter(|s| !s.is_identity())
+                        .map(|s| (keys[i].distance(&keys[j].mapped(&s)), j, s))
+                        .filter(|x| x.0.is_finite())
+                        .min_by(|a, b| a.0.total_cmp(&b.0))
+                })
+                .collect();
+            d.sort_by(|a, b| a.0.total_cmp(&b.0));
+            d.into_iter().take(k).map(|(_, j, s)| (j, s)).collect()
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used)]
     use super::*;
+
+    #[test]
+    fn morning_and_evening_hours_of_day_180_are_mirror_images() {
+        let ac = Aircraft::paper();
+        let comp = CompanionSettings {
+            nodes: 40,
+            control_rate_weight_w: 10.0,
+            h_clearance_m: 2.5,
+        };
+        let cases: Vec<Condition> = conditions()
+            .into_iter()
+            .filter(|c| c.group == "day180")
+            .collect();
+        let at = |h: f64| cases.iter().position(|c| c.solar_time_h == h).unwrap();
+        for calm in [false, true] {
+            let problems: Vec<CycleProblem> = cases
+                .iter()
+                .map(|c| {
+                    let p = c.problem(&ac, &comp);
+                    if calm {
+                        p.without_wind()
+                    } else {
+                        p
+                    }
+                })
+                .collect();
+            let nb = symmetric_neighbours(&problems, &|_, _| true, 2);
+            let (h07, h17) = (at(7.0), at(17.0));
+            let first = nb[h07][0];
+            assert_eq!(first.0, h17, "calm {calm}: {:?}", nb[h07]);
+            assert!(!first.1.is_identity());
+            // The mapped problem key is the other's exactly.
+            let k = crate::optim::atlas::Key::of(&problems[h17]).mapped(&first.1);
+            assert!(k.distance(&crate::optim::atlas::Key::of(&problems[h07])) < 1e-6);
+            // A different clearance is not the same settings.
+            let none = symmetric_neighbours(&problems, &|i, j| i == j, 2);
+            assert!(none.iter().all(Vec::is_empty));
+        }
+    }
 
     #[test]
     fn the_set_covers_the_axes_and_is_deterministic() {
