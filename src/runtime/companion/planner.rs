@@ -203,6 +203,29 @@ pub fn problem(req: &PlanRequest) -> CycleProblem {
     )
 }
 
+/// The DS problem `prob` solved from the no-wind cycle `no_wind` when the DS plan's power
+/// `ds_w` is below that cycle's (and time is left before `sqp`'s deadline); the solution when
+/// it converged above `ds_w`.
+pub fn from_no_wind(
+    prob: &CycleProblem,
+    sqp: &SqpSettings,
+    ds_w: f64,
+    no_wind: &CycleSolution,
+) -> Option<CycleSolution> {
+    if ds_w >= no_wind.avg_net_power_w || sqp.deadline.is_some_and(|d| Instant::now() >= d) {
+        return None;
+    }
+    // Its multipliers belong to the calm problem: the DS solve starts without.
+    let mut cycle = no_wind.clone();
+    cycle.multipliers = Default::default();
+    let seed = [Seed {
+        label: "no-wind cycle".into(),
+        cycle,
+    }];
+    let d = solve_with_starts(prob, sqp, &StartStrategy::seeds_only(), &seed).ok()?;
+    (d.converged && d.avg_net_power_w > ds_w).then_some(d)
+}
+
 fn to_plan(sol: &CycleSolution, req: &PlanRequest, prob: &CycleProblem) -> Plan {
     Plan {
         tf_s: sol.tf_s,
@@ -236,7 +259,9 @@ pub fn solve(req: PlanRequest) -> PlanOutcome {
 /// nearest to the new conditions, in parallel, and keeps the better; when neither converges,
 /// the cold multistart follows within the same deadline. A first plan runs the cold
 /// multistart with the atlas's nearest entries among its starts. An atlas that does not
-/// serve the problem (another aircraft or `M`) contributes nothing.
+/// serve the problem (another aircraft or `M`) contributes nothing. When the no-wind
+/// comparison ends above the DS plan, the DS problem is solved once more from the no-wind
+/// cycle ([`from_no_wind`]) and the better plan kept.
 pub fn solve_with_atlas(req: PlanRequest, atlas: Option<&Atlas>) -> PlanOutcome {
     let t0 = Instant::now();
     let prob = problem(&req);
@@ -263,7 +288,7 @@ pub fn solve_with_atlas(req: PlanRequest, atlas: Option<&Atlas>) -> PlanOutcome 
         None => solve_with_starts(&prob, &sqp, &StartStrategy::cold(prob.ocp.nodes), &near(2)),
     };
     let mut message = String::new();
-    let (plan, warm_out) = match res {
+    let (mut plan, mut warm_out) = match res {
         Ok(sol) if sol.converged => (Some(to_plan(&sol, &req, &prob)), Some(Warm(sol))),
         Ok(sol) => {
             message = format!("solver {}", sol.status.as_str());
@@ -292,6 +317,14 @@ pub fn solve_with_atlas(req: PlanRequest, atlas: Option<&Atlas>) -> PlanOutcome 
         match r {
             Ok(s) if s.converged => {
                 no_wind_power_w = Some(s.avg_net_power_w);
+                // A DS plan below the no-wind cycle is a poor local optimum where the wind
+                // can only help: the no-wind cycle starts the DS problem once more (one warm
+                // solve, within the comparison's budget).
+                let ds_w = plan.as_ref().map(|p: &Plan| p.avg_net_power_w);
+                if let Some(d) = ds_w.and_then(|w| from_no_wind(&prob, &sqp_nw, w, &s)) {
+                    plan = Some(to_plan(&d, &req, &prob));
+                    warm_out = Some(Warm(d));
+                }
                 warm_no_wind = Some(Warm(s));
             }
             Ok(s) => message = format!("no-wind comparison {}", s.status.as_str()),
@@ -389,6 +422,25 @@ mod tests {
             ));
         assert!(wrong.nearest(&p, 3).is_empty());
         std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn a_ds_plan_below_the_no_wind_cycle_is_solved_again_from_it() {
+        let p = problem(&request(1.0));
+        let sqp = SqpSettings::default();
+        let nw = solve_cycle(&p.without_wind(), &sqp, None).unwrap();
+        assert!(nw.converged);
+        // A plan 20 W below the no-wind cycle: the DS solve from that cycle beats both (the
+        // paper's dusk wind pays).
+        let d = from_no_wind(&p, &sqp, nw.avg_net_power_w - 20.0, &nw).unwrap();
+        assert!(d.converged && d.avg_net_power_w > nw.avg_net_power_w, "{}", d.avg_net_power_w);
+        // A plan already above it is left alone, and so is one out of time.
+        assert!(from_no_wind(&p, &sqp, nw.avg_net_power_w + 0.1, &nw).is_none());
+        let late = SqpSettings {
+            deadline: Some(Instant::now()),
+            ..SqpSettings::default()
+        };
+        assert!(from_no_wind(&p, &late, nw.avg_net_power_w - 20.0, &nw).is_none());
     }
 
     #[test]
