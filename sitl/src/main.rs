@@ -521,7 +521,10 @@ fn bench_scenarios(b: &BenchArgs) -> Result<()> {
         let mut r =
             runner::fly_scenario(p, &o).with_context(|| format!("flying {}", p.display()))?;
         if b.best_known {
-            eprintln!("dynsoar-sitl bench scenarios: searching the best cycle of {}", p.display());
+            eprintln!(
+                "dynsoar-sitl bench scenarios: searching the best cycle of {}",
+                p.display()
+            );
             r.best = Some(
                 runner::best_known(p, &o).with_context(|| format!("searching {}", p.display()))?,
             );

@@ -8,8 +8,8 @@ use dynsoar::mission::adapter::OptimSolver;
 use dynsoar::mission::sweep::{day_sweep, WarmPolicy};
 use dynsoar::mission::{Scenario, SolveSettings};
 use dynsoar::optim::quality::{
-    conditions, neighbours, symmetric_neighbours, within_tolerance, BestKnownCase, BestKnownFile, CompanionSettings,
-    Condition, CycleRecord, SettingsKind, BEST_KNOWN_FORMAT, BEST_KNOWN_VERSION,
+    conditions, neighbours, symmetric_neighbours, within_tolerance, BestKnownCase, BestKnownFile,
+    CompanionSettings, Condition, CycleRecord, SettingsKind, BEST_KNOWN_FORMAT, BEST_KNOWN_VERSION,
 };
 use dynsoar::optim::search::{continuation, reintegrate, search_cycle, SearchSettings};
 use dynsoar::optim::symmetry::Symmetry;
@@ -292,7 +292,11 @@ fn search(a: SearchArgs) -> anyhow::Result<()> {
             .cases
             .iter()
             .find(|e| e.condition == cases[i % n])?;
-        let r = if i < n { e.ds.as_ref() } else { e.no_ds.as_ref() };
+        let r = if i < n {
+            e.ds.as_ref()
+        } else {
+            e.no_ds.as_ref()
+        };
         Some(r?.found_by.clone())
     };
     eprintln!(
@@ -303,26 +307,24 @@ fn search(a: SearchArgs) -> anyhow::Result<()> {
     let pb = bar(slots.len() as u64, "seeds");
     let found: Vec<(Option<CycleSolution>, String)> = if a.continuation_only {
         (0..slots.len())
-            .map(|i| {
-                (warm_of(i), earlier_by(i).unwrap_or_default())
-            })
+            .map(|i| (warm_of(i), earlier_by(i).unwrap_or_default()))
             .collect()
     } else {
         pool.install(|| {
-        slots
-            .par_iter()
-            .enumerate()
-            .map(|(i, s)| {
-                let w = warm_of(i);
-                let warm: Vec<&CycleSolution> = w.iter().collect();
-                let r = match search_cycle(&s.problem, &warm, &set) {
-                    Ok(o) => (o.best, o.best_label),
-                    Err(e) => (None, format!("error: {e}")),
-                };
-                pb.inc(1);
-                r
-            })
-            .collect()
+            slots
+                .par_iter()
+                .enumerate()
+                .map(|(i, s)| {
+                    let w = warm_of(i);
+                    let warm: Vec<&CycleSolution> = w.iter().collect();
+                    let r = match search_cycle(&s.problem, &warm, &set) {
+                        Ok(o) => (o.best, o.best_label),
+                        Err(e) => (None, format!("error: {e}")),
+                    };
+                    pb.inc(1);
+                    r
+                })
+                .collect()
         })
     };
     pb.finish_and_clear();

@@ -433,7 +433,11 @@ mod tests {
         // A plan 20 W below the no-wind cycle: the DS solve from that cycle beats both (the
         // paper's dusk wind pays).
         let d = from_no_wind(&p, &sqp, nw.avg_net_power_w - 20.0, &nw).unwrap();
-        assert!(d.converged && d.avg_net_power_w > nw.avg_net_power_w, "{}", d.avg_net_power_w);
+        assert!(
+            d.converged && d.avg_net_power_w > nw.avg_net_power_w,
+            "{}",
+            d.avg_net_power_w
+        );
         // A plan already above it is left alone, and so is one out of time.
         assert!(from_no_wind(&p, &sqp, nw.avg_net_power_w + 0.1, &nw).is_none());
         let late = SqpSettings {
