@@ -275,30 +275,21 @@ fn search(a: SearchArgs) -> anyhow::Result<()> {
             });
         }
     }
-    let warm_of = |i: usize| -> Option<CycleSolution> {
-        let f = earlier.as_ref()?;
-        let c = &cases[i % n];
-        let e = f.cases.iter().find(|e| e.condition == *c)?;
-        let r = if i < n {
-            e.ds.as_ref()
-        } else {
-            e.no_ds.as_ref()
-        };
-        r?.to_solution()
-    };
-    let earlier_by = |i: usize| -> Option<String> {
+    // Problem `i`'s record in the earlier file (the DS problems first, then the no-DS ones).
+    let earlier_of = |i: usize| -> Option<&CycleRecord> {
         let e = earlier
             .as_ref()?
             .cases
             .iter()
             .find(|e| e.condition == cases[i % n])?;
-        let r = if i < n {
+        if i < n {
             e.ds.as_ref()
         } else {
             e.no_ds.as_ref()
-        };
-        Some(r?.found_by.clone())
+        }
     };
+    let warm_of = |i: usize| earlier_of(i)?.to_solution();
+    let earlier_by = |i: usize| earlier_of(i).map(|r| r.found_by.clone());
     eprintln!(
         "quality search: {n} cases ({} problems), {} threads",
         slots.len(),
