@@ -70,6 +70,15 @@ pub struct HeightFile {
     pub k_sigma: f64,
     /// The approach's guided loiter is never below this height, m. Range 0-500.
     pub safe_join_m: f64,
+    /// A plan that seldom comes within the join tolerances of the aircraft's height and
+    /// airspeed (a nearly level, slow cycle near the floor, below the approach's loiter) is
+    /// joined from above: from
+    /// at most this far above the plan (beyond the tolerance), its height reference starting
+    /// at the aircraft's and descending to the plan's, m; faster than the plan by more than
+    /// the join tolerance is then accepted (only slower is refused). Range 0-100 (0: never).
+    pub join_above_max_m: f64,
+    /// Rate of that descent, m/s. Range 0.1-5.
+    pub join_descent_mps: f64,
 }
 
 impl Default for HeightFile {
@@ -80,6 +89,8 @@ impl Default for HeightFile {
             gps_sigma_m: 3.0,
             k_sigma: 2.0,
             safe_join_m: 12.0,
+            join_above_max_m: 12.0,
+            join_descent_mps: 1.0,
         }
     }
 }
@@ -503,6 +514,20 @@ impl CompanionFile {
         c.range("height.gps_sigma_m", h.gps_sigma_m, 0.0, 50.0, " m")?;
         c.range("height.k_sigma", h.k_sigma, 0.0, 10.0, "")?;
         c.range("height.safe_join_m", h.safe_join_m, 0.0, 500.0, " m")?;
+        c.range(
+            "height.join_above_max_m",
+            h.join_above_max_m,
+            0.0,
+            100.0,
+            " m",
+        )?;
+        c.range(
+            "height.join_descent_mps",
+            h.join_descent_mps,
+            0.1,
+            5.0,
+            " m/s",
+        )?;
         let s = &self.survey;
         c.range("survey.span_m", s.span_m, 4.0, 200.0, " m")?;
         c.range("survey.bank_rad", s.bank_rad, -1.0, 1.0, " rad")?;

@@ -19,7 +19,7 @@ use super::tracker;
 use super::vehicle::{Input, Stream, VehicleClock, VehicleState};
 use super::{
     plane_mode_name, Options, Snapshot, Summary, ENGAGE_MARGIN_M, PLANE_MODE_GUIDED,
-    RECOVERY_MAX_S, RECOVERY_MIN_S,
+    RECOVERY_MAX_S, RECOVERY_MIN_S, REENGAGE_HOLD_S,
 };
 use crate::physics::loiter::{loiter_power, Loiter, LoiterPower};
 use crate::physics::sun::Sun;
@@ -66,6 +66,11 @@ pub struct Companion {
     survey_tried: bool,
     /// The floor margin of the plan held (its wingtip clearance was made for it), m.
     plan_margin_m: Option<f64>,
+    /// Extra wingtip clearance of the plans after pull-out guard stops, m
+    /// ([`height::raised_pull_out_reserve_m`]).
+    pull_out_reserve_m: f64,
+    /// Flight time the height guard last stopped steering, s.
+    guard_off_s: Option<f64>,
     /// Flight time of the latest input or tick, s.
     t_s: f64,
     /// `time_boot_ms` of the last ATTITUDE the measurements took.
@@ -188,6 +193,8 @@ impl Companion {
             survey: None,
             survey_tried: false,
             plan_margin_m: None,
+            pull_out_reserve_m: 0.0,
+            guard_off_s: None,
             t_s: 0.0,
             last_attitude_boot_ms: None,
             v: VehicleState::new(),
@@ -802,6 +809,7 @@ impl Companion {
             if h < floor {
                 let t = self.flight_now(now);
                 self.disengage(&format!("height {h:.1} m below {floor:.1} m"), t);
+                self.guard_off_s = Some(t);
                 return;
             }
         }
@@ -818,6 +826,16 @@ impl Companion {
                     ),
                     t,
                 );
+                self.guard_off_s = Some(t);
+                let r = height::raised_pull_out_reserve_m(self.pull_out_reserve_m, floor, po);
+                if r > self.pull_out_reserve_m {
+                    self.pull_out_reserve_m = r;
+                    self.force_replan = true;
+                    self.status(
+                        apm::MavSeverity::MAV_SEVERITY_NOTICE,
+                        &format!("DS pull-out reserve {r:.1} m: re-planning"),
+                    );
+                }
             }
         }
     }
@@ -953,7 +971,14 @@ impl Companion {
         };
         let gains = self.gains();
         let ac = self.opts.aircraft.aircraft();
-        let sp = tracker::setpoint(
+        // A join from above: the reference descends onto the plan; the cycles flown meanwhile
+        // are counted but their energy is not the plan's (the height lost pays for it).
+        let rate = self.opts.config.height.join_descent_mps;
+        tr.h_offset_m = height::descend_offset_m(tr.h_offset_m, rate, dt);
+        if tr.h_offset_m > 0.0 {
+            self.cycle_start_consumed_j = None;
+        }
+        let sp = tracker::setpoint_raised(
             plan,
             &ac,
             crate::physics::constants::G_MPS2,
@@ -961,6 +986,8 @@ impl Companion {
             ph,
             from,
             &m,
+            tr.h_offset_m,
+            rate,
         );
         tr.phase_s = Some(ph);
         tr.last_phase_flight_s = t;
@@ -1261,7 +1288,10 @@ impl Companion {
             wind: w.field(),
             sun,
             attenuation: att,
-            h_clearance_m: self.params.get(Param::HMin) + margin + env.plan_clearance_m,
+            h_clearance_m: self.params.get(Param::HMin)
+                + margin
+                + env.plan_clearance_m
+                + self.pull_out_reserve_m,
             nodes: p.nodes,
             control_rate_weight_w: p.control_rate_weight_w,
             objective: crate::optim::Objective::from_code(self.params.get(Param::Obj))
@@ -1529,6 +1559,13 @@ impl Companion {
             )));
             return;
         }
+        if let Some(off) = self.guard_off_s.filter(|&g| t - g < REENGAGE_HOLD_S) {
+            self.eng = Engagement::Standby(Wait::Envelope(format!(
+                "held {:.0} s after the height guard",
+                (REENGAGE_HOLD_S - (t - off)).max(0.0)
+            )));
+            return;
+        }
         if m.airspeed_mps < v_lo || m.airspeed_mps > v_hi {
             self.eng = Engagement::Standby(Wait::Envelope(format!(
                 "airspeed {:.1} m/s outside {v_lo:.1}..{v_hi:.1}",
@@ -1554,22 +1591,54 @@ impl Companion {
             return;
         };
         let (xs, _) = plan.sample(ph);
-        if (xs.h_m - m.h_m).abs() > env.join_height_m
-            || (xs.v_mps - m.airspeed_mps).abs() > env.join_speed_mps
-        {
+        let hv: Vec<(f64, f64)> = plan.states.iter().map(|x| (x.h_m, x.v_mps)).collect();
+        let near = height::near_fraction(
+            &hv,
+            m.h_m,
+            m.airspeed_mps,
+            env.join_height_m,
+            env.join_speed_mps,
+        );
+        let offset = height::join_offset_m(
+            xs.h_m,
+            m.h_m,
+            near,
+            env.join_height_m,
+            self.opts.config.height.join_above_max_m,
+        );
+        let Some(offset) = offset.filter(|&o| {
+            height::join_speed_ok(
+                xs.v_mps,
+                m.airspeed_mps,
+                o,
+                env.join_speed_mps,
+                env.join_height_m,
+                self.opts.config.height.join_above_max_m,
+            )
+        }) else {
             self.eng = Engagement::Standby(Wait::Join(format!(
                 "h {:.1} m (plan {:.1}), airspeed {:.1} m/s (plan {:.1})",
                 m.h_m, xs.h_m, m.airspeed_mps, xs.v_mps
             )));
             self.approach(now);
             return;
-        }
+        };
         let tf = plan.tf_s;
-        self.eng = Engagement::Engaged(Tracking::new(t));
+        let mut tr = Tracking::new(t);
+        tr.h_offset_m = offset;
+        self.eng = Engagement::Engaged(tr);
         self.cycle_start_consumed_j = None;
+        let descent = if offset > 0.0 {
+            format!(", {offset:.0}m above")
+        } else {
+            String::new()
+        };
         self.status(
             apm::MavSeverity::MAV_SEVERITY_NOTICE,
-            &format!("DS engaged at phase {:.1}/{:.1}s h {:.1}m", ph, tf, m.h_m),
+            &format!(
+                "DS engaged at phase {:.1}/{:.1}s h {:.1}m{descent}",
+                ph, tf, m.h_m
+            ),
         );
         self.step_control(now);
     }
@@ -2041,7 +2110,7 @@ impl Companion {
             return;
         };
         let n = plan.states.len() as f64;
-        let h_mean = plan.states.iter().map(|x| x.h_m).sum::<f64>() / n;
+        let h_mean = plan_mean_h_m(plan);
         let v_mean = plan.states.iter().map(|x| x.v_mps).sum::<f64>() / n;
         let h_join =
             height::approach_height_m(h_mean, self.floor_m(), self.opts.config.height.safe_join_m);
@@ -2097,6 +2166,11 @@ impl Companion {
 }
 
 /// The band of heights a plan flies, m (None for an empty or non-finite plan).
+/// Mean height of a plan's nodes, m.
+fn plan_mean_h_m(p: &Plan) -> f64 {
+    p.states.iter().map(|x| x.h_m).sum::<f64>() / p.states.len().max(1) as f64
+}
+
 fn plan_band_m(p: &Plan) -> Option<(f64, f64)> {
     let lo = p.states.iter().map(|x| x.h_m).fold(f64::INFINITY, f64::min);
     let hi = p

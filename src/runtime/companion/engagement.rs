@@ -18,6 +18,9 @@ pub struct Tracking {
     /// A re-join that stepped back across the cycle's end: the next wrap is the one already
     /// counted, not a new cycle.
     pub skip_wrap: bool,
+    /// Height the reference is raised above the plan while a join from above descends onto
+    /// it, m (0: on the plan; [`super::height::join_offset_m`]).
+    pub h_offset_m: f64,
 }
 
 impl Tracking {
@@ -29,6 +32,7 @@ impl Tracking {
             last_phase_flight_s: t_s,
             join_hint_s: None,
             skip_wrap: false,
+            h_offset_m: 0.0,
         }
     }
 }

@@ -31,7 +31,10 @@
 //!   ([`TrackingStat`]).
 //!
 //! The approach (the autopilot's guided loiter before joining) never targets a height below
-//! `safe_join_m` ([`approach_height_m`]).
+//! `safe_join_m` ([`approach_height_m`]). A plan that lies wholly below the approach height
+//! less the join tolerance is joined from above ([`join_offset_m`]): the tracker's height
+//! reference is the plan's raised by an offset that starts at the aircraft's height above
+//! the plan and runs down to zero at a bounded rate ([`descend_offset_m`]).
 
 /// `MAV_SENSOR_ROTATION_PITCH_270`: facing down.
 pub const ORIENTATION_DOWN: u8 = 25;
@@ -375,10 +378,193 @@ pub fn approach_height_m(plan_mean_h_m: f64, floor_m: f64, safe_join_m: f64) -> 
     }
 }
 
+/// Largest share of a plan's nodes within the join tolerances of the aircraft's height and
+/// airspeed ([`near_fraction`]) at which the plan is joined from above ([`join_offset_m`]):
+/// a cycle that seldom passes the height and speed the approach's loiter holds is not
+/// waited for.
+pub const JOIN_ABOVE_NEAR_FRACTION: f64 = 0.1;
+
+/// Height offset to join the plan with, m, or None when it cannot be joined from here.
+///
+/// Within `join_height_m` of the plan's height at the join phase: joined as it is (offset 0,
+/// the tracker's height feedback takes the difference). Above that, only when at most
+/// [`JOIN_ABOVE_NEAR_FRACTION`] of the plan could be joined as it is (`near_fraction`, from
+/// [`near_fraction`]: a cycle wholly or mostly below the approach's loiter, or much slower
+/// than it, which a heading-matched join would wait for in vain), and from at most
+/// `join_height_m + above_max_m` over the plan: the offset is the aircraft's height above
+/// the plan, so the reference starts where the aircraft is. Below the plan (or non-finite
+/// inputs): None.
+pub fn join_offset_m(
+    plan_h_m: f64,
+    h_m: f64,
+    near_fraction: f64,
+    join_height_m: f64,
+    above_max_m: f64,
+) -> Option<f64> {
+    let above = h_m - plan_h_m;
+    if !(above.is_finite() && near_fraction.is_finite()) {
+        return None;
+    }
+    if above.abs() <= join_height_m {
+        return Some(0.0);
+    }
+    let seldom_near = near_fraction <= JOIN_ABOVE_NEAR_FRACTION;
+    (seldom_near && above > 0.0 && above <= join_height_m + above_max_m.max(0.0)).then_some(above)
+}
+
+/// Whether the airspeed allows the join: within `join_speed_mps` of the plan's, or, joining
+/// from above (`offset_m > 0`), faster than the plan as long as the whole excess of
+/// specific energy, the offset plus `(V^2 - V_plan^2) / 2g`, stays within
+/// `join_height_m + above_max_m` (the autopilot's loiter flies at its cruise speed, above a
+/// slow cycle's; the tracker's energy feedback takes the thrust off). A much faster aircraft
+/// (after a climb at full throttle) waits for the autopilot to slow it down.
+pub fn join_speed_ok(
+    plan_v_mps: f64,
+    v_mps: f64,
+    offset_m: f64,
+    join_speed_mps: f64,
+    join_height_m: f64,
+    above_max_m: f64,
+) -> bool {
+    let dv = v_mps - plan_v_mps;
+    if dv.abs() <= join_speed_mps {
+        return true;
+    }
+    let g = crate::physics::constants::G_MPS2;
+    let excess_m = offset_m + (v_mps * v_mps - plan_v_mps * plan_v_mps) / (2.0 * g);
+    offset_m > 0.0 && dv > 0.0 && excess_m <= join_height_m + above_max_m.max(0.0)
+}
+
+/// Largest pull-out reserve the plans' wingtip clearance carries, m.
+pub const MAX_PULL_OUT_RESERVE_M: f64 = 10.0;
+/// What a pull-out guard stop adds to the reserve beyond its shortfall, m.
+pub const PULL_OUT_RESERVE_STEP_M: f64 = 0.5;
+
+/// The pull-out reserve after the guard stopped a dive whose predicted pull-out
+/// `pull_out_m` fell short of `floor_m`, m.
+///
+/// A plan's lowest point is `plan_clearance_m` above the floor, and its dives are planned
+/// to pull out there; the guard predicts the companion's own recovery (wings level, through
+/// the measured attitude response), which bottoms out lower. When that shortfall exceeds the
+/// plan clearance every such dive is stopped, so the plans that follow keep the shortfall
+/// and [`PULL_OUT_RESERVE_STEP_M`] more above the floor (at most
+/// [`MAX_PULL_OUT_RESERVE_M`]); the guard's floor itself does not move.
+pub fn raised_pull_out_reserve_m(reserve_m: f64, floor_m: f64, pull_out_m: f64) -> f64 {
+    let shortfall = floor_m - pull_out_m;
+    let r = if reserve_m.is_finite() {
+        reserve_m.max(0.0)
+    } else {
+        0.0
+    };
+    if !shortfall.is_finite() {
+        return (r + PULL_OUT_RESERVE_STEP_M).min(MAX_PULL_OUT_RESERVE_M);
+    }
+    (r + shortfall.max(0.0) + PULL_OUT_RESERVE_STEP_M).min(MAX_PULL_OUT_RESERVE_M)
+}
+
+/// Share of the plan's nodes `(height m, airspeed m/s)` at which a join as it is would be
+/// accepted from height `h_m` and airspeed `v_mps`: within `join_height_m` and
+/// `join_speed_mps` of them.
+pub fn near_fraction(
+    plan_hv: &[(f64, f64)],
+    h_m: f64,
+    v_mps: f64,
+    join_height_m: f64,
+    join_speed_mps: f64,
+) -> f64 {
+    let near = plan_hv
+        .iter()
+        .filter(|&&(h, v)| (h - h_m).abs() <= join_height_m && (v - v_mps).abs() <= join_speed_mps)
+        .count();
+    near as f64 / plan_hv.len().max(1) as f64
+}
+
+/// The join offset after `dt_s` more of flight: down at `rate_mps`, never below zero, m.
+pub fn descend_offset_m(offset_m: f64, rate_mps: f64, dt_s: f64) -> f64 {
+    let o = offset_m - rate_mps.max(0.0) * dt_s.max(0.0);
+    if o.is_finite() {
+        o.max(0.0)
+    } else {
+        0.0
+    }
+}
+
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
+
+    #[test]
+    fn a_plan_below_the_approach_is_joined_from_above_and_the_offset_runs_down() {
+        let ring = |mean: f64, amp: f64, v: f64| -> Vec<(f64, f64)> {
+            (0..40)
+                .map(|i| {
+                    (
+                        mean - amp * (i as f64 * std::f64::consts::TAU / 40.0).cos(),
+                        v,
+                    )
+                })
+                .collect()
+        };
+        // A cycle 4-8 m up and the approach's loiter at 12 m: only its top comes within 4 m.
+        let low = ring(6.0, 2.0, 10.0);
+        let f_low = near_fraction(&low, 12.0, 10.0, 4.0, 5.0);
+        assert!(f_low > 0.0 && f_low <= JOIN_ABOVE_NEAR_FRACTION, "{f_low}");
+        // Flown slowly, 8.5 m/s against the loiter's 14: no node where a join as it is would
+        // be accepted.
+        let slow = ring(7.0, 1.0, 8.5);
+        assert!(near_fraction(&slow, 8.0, 14.0, 4.0, 5.0) == 0.0);
+        assert!(near_fraction(&slow, 8.0, 12.0, 4.0, 5.0) == 1.0);
+        // A dynamic-soaring cycle 3-25 m: much of it passes 12 m +- 4.
+        let tall = ring(14.0, 11.0, 12.0);
+        let f_tall = near_fraction(&tall, 14.0, 12.0, 4.0, 5.0);
+        assert!(f_tall > JOIN_ABOVE_NEAR_FRACTION, "{f_tall}");
+        // Near the plan at the join phase: joined as it is, whatever the rest of the plan.
+        assert_eq!(join_offset_m(12.0, 14.5, f_tall, 4.0, 12.0), Some(0.0));
+        assert_eq!(join_offset_m(9.0, 12.0, f_low, 4.0, 12.0), Some(0.0));
+        // At a low phase of the low cycle: joined from above, the reference starting at the
+        // aircraft's height.
+        let o = join_offset_m(5.0, 12.0, f_low, 4.0, 12.0).unwrap();
+        assert!((o - 7.0).abs() < 1e-12);
+        // The tall cycle is waited for (a phase near the aircraft's height comes round).
+        assert_eq!(join_offset_m(5.0, 14.0, f_tall, 4.0, 12.0), None);
+        // Too far above, below the plan, disabled, NaN.
+        assert_eq!(join_offset_m(5.0, 30.0, 0.0, 4.0, 12.0), None);
+        assert_eq!(join_offset_m(10.0, 5.0, 0.0, 4.0, 12.0), None);
+        assert_eq!(join_offset_m(5.0, 12.0, f_low, 4.0, 0.0), None);
+        assert_eq!(join_offset_m(5.0, f64::NAN, f_low, 4.0, 12.0), None);
+        assert_eq!(near_fraction(&[], 12.0, 12.0, 4.0, 5.0), 0.0);
+        // The loiter's 14 m/s against a slow cycle's 8.5 m/s, 7 m above it: 13.3 m of excess
+        // specific energy, within 4 + 12 m, so only joining from above.
+        assert!(join_speed_ok(8.5, 14.0, 7.0, 5.0, 4.0, 12.0));
+        assert!(!join_speed_ok(8.5, 14.0, 0.0, 5.0, 4.0, 12.0));
+        assert!(join_speed_ok(12.0, 14.0, 0.0, 5.0, 4.0, 12.0));
+        // 10 m above at 14 m/s: 16.3 m, too much.
+        assert!(!join_speed_ok(8.5, 14.0, 10.0, 5.0, 4.0, 12.0));
+        // Fast after a full-throttle climb, 30 against 15 m/s: waits.
+        assert!(!join_speed_ok(15.0, 30.0, 4.5, 5.0, 4.0, 12.0));
+        // Slower than the plan beyond the tolerance: never.
+        assert!(!join_speed_ok(14.0, 8.5, 7.0, 5.0, 4.0, 12.0));
+        assert!(!join_speed_ok(8.5, f64::NAN, 7.0, 5.0, 4.0, 12.0));
+        // Each guard stop raises the reserve by its shortfall and a step, up to the cap.
+        let r = raised_pull_out_reserve_m(0.0, 3.0, 2.4);
+        assert!((r - 1.1).abs() < 1e-12, "{r}");
+        let r2 = raised_pull_out_reserve_m(r, 3.0, 2.8);
+        assert!((r2 - 1.8).abs() < 1e-12, "{r2}");
+        assert_eq!(
+            raised_pull_out_reserve_m(9.8, 3.0, 1.0),
+            MAX_PULL_OUT_RESERVE_M
+        );
+        assert_eq!(
+            raised_pull_out_reserve_m(f64::NAN, 3.0, f64::NAN),
+            PULL_OUT_RESERVE_STEP_M
+        );
+        // The descent: bounded rate, down to zero and no further.
+        assert!((descend_offset_m(7.0, 1.0, 0.5) - 6.5).abs() < 1e-12);
+        assert_eq!(descend_offset_m(0.3, 1.0, 0.5), 0.0);
+        assert_eq!(descend_offset_m(7.0, 1.0, -1.0), 7.0);
+        assert_eq!(descend_offset_m(f64::NAN, 1.0, 0.1), 0.0);
+    }
 
     fn reading(d: f64) -> RangeReading {
         RangeReading {

@@ -486,7 +486,8 @@ fn low_height_disengages_into_a_recovery_that_ends_once_clear_and_climbing() {
         })
         .collect();
     assert!(!rec.is_empty() && rec.iter().all(|&t| t == 1.0), "{rec:?}");
-    // Climbing back to 20 m: the recovery ends with a STATUSTEXT, then it may engage again.
+    // Climbing back to 20 m: the recovery ends with a STATUSTEXT, then, once the hold after
+    // the guard has passed, it may engage again.
     s.h_m = 20.0;
     s.climb_mps = 1.0;
     s.fly(1.0);
@@ -497,6 +498,13 @@ fn low_height_disengages_into_a_recovery_that_ends_once_clear_and_climbing() {
     );
     s.climb_mps = 0.0;
     s.fly(0.5);
+    assert!(!s.core.engaged());
+    assert!(
+        s.core.describe().contains("after the height guard"),
+        "{}",
+        s.core.describe()
+    );
+    s.fly(super::REENGAGE_HOLD_S);
     assert!(s.core.engaged(), "{:?}", s.core.engagement());
     assert_eq!(s.core.summary().recoveries, 1);
 }
@@ -540,6 +548,7 @@ fn a_dive_whose_pull_out_would_reach_the_floor_disengages_above_it() {
         po < floor,
         "scenario: pull-out {po} above the floor {floor}"
     );
+    let before = s.requests.last().map(|r| r.h_clearance_m);
     s.state();
     assert!(recovering(&s));
     assert!(
@@ -547,6 +556,25 @@ fn a_dive_whose_pull_out_would_reach_the_floor_disengages_above_it() {
         "{:?}",
         s.texts()
     );
+    // The shortfall goes into the plans' clearance: a re-plan at once, its wingtip
+    // clearance raised by the shortfall and a step (the guard's floor unchanged).
+    assert!(
+        s.texts()
+            .iter()
+            .any(|t| t.starts_with("DS pull-out reserve") && t.ends_with("re-planning")),
+        "{:?}",
+        s.texts()
+    );
+    let n0 = s.requests.len();
+    s.fly(super::RECOVERY_MAX_S + 1.0);
+    assert!(s.requests.len() > n0, "no re-plan");
+    let after = s.requests.last().map(|r| r.h_clearance_m);
+    let (b, a) = (before.unwrap(), after.unwrap());
+    assert!(
+        a > b + super::height::PULL_OUT_RESERVE_STEP_M,
+        "clearance {b} -> {a}"
+    );
+    assert!((s.core.params().floor_m() - floor).abs() < 1e-9);
 }
 
 #[test]
@@ -964,4 +992,72 @@ fn the_approach_never_targets_a_loiter_below_the_safe_join_height() {
         .collect();
     assert!(!alts.is_empty(), "no approach: {:?}", s.texts());
     assert!(alts.iter().all(|a| *a >= 12.0), "{alts:?}");
+}
+
+/// The height offset of the reference while engaged.
+fn join_offset(s: &Script) -> Option<f64> {
+    match s.core.engagement() {
+        Engagement::Engaged(tr) => Some(tr.h_offset_m),
+        _ => None,
+    }
+}
+
+#[test]
+fn a_plan_below_the_approach_height_is_joined_from_above_and_descended_onto() {
+    // A level cycle at 5 m: the approach's loiter is at the 12 m safe join height, so no
+    // phase of the plan is ever within the 4 m join tolerance of the aircraft.
+    let low_plan = || {
+        let mut p = circle_plan(5.0);
+        for x in p.states.iter_mut() {
+            x.h_m = 5.0;
+        }
+        p
+    };
+    // The loiter's cruise speed, 5.5 m/s above the plan's: more energy, so it may join.
+    let mut s = Script::new();
+    s.h_m = 12.0;
+    s.airspeed_mps = 17.5;
+    s.heartbeat();
+    s.fly(2.5);
+    s.plan(low_plan());
+    s.fly(0.5);
+    let o = join_offset(&s).unwrap_or_else(|| panic!("{:?} {:?}", s.core.engagement(), s.texts()));
+    assert!(o > 6.0 && o <= 7.0, "offset {o}");
+    assert!(
+        s.texts()
+            .iter()
+            .any(|t| t.starts_with("DS engaged") && t.ends_with("7m above")),
+        "{:?}",
+        s.texts()
+    );
+    // The reference descends at join_descent_mps (1 m/s) and stops on the plan.
+    s.fly(3.0);
+    let o3 = join_offset(&s).unwrap();
+    assert!((o - o3 - 3.0).abs() < 0.2, "{o} -> {o3}");
+    s.fly(6.0);
+    assert_eq!(join_offset(&s), Some(0.0));
+
+    // Disabled: such a plan waits for the join, as a plan the approach can reach does.
+    let mut o = options();
+    o.config.height.join_above_max_m = 0.0;
+    let mut s = Script::with(o);
+    s.h_m = 12.0;
+    s.heartbeat();
+    s.fly(2.5);
+    s.plan(low_plan());
+    s.fly(2.0);
+    assert!(!s.core.engaged());
+    assert!(
+        s.core.describe().contains("plan 5.0"),
+        "{}",
+        s.core.describe()
+    );
+    // More than join_height_m + join_above_max_m (16 m) above the plan: not joined.
+    let mut s = Script::new();
+    s.h_m = 37.0;
+    s.heartbeat();
+    s.fly(2.5);
+    s.plan(circle_plan(5.0));
+    s.fly(2.0);
+    assert!(!s.core.engaged(), "{:?}", s.core.engagement());
 }

@@ -300,7 +300,32 @@ pub fn setpoint(
     wind_from_rad: f64,
     m: &Measured,
 ) -> Setpoint {
-    let (xs, u) = plan.sample(phase_s);
+    setpoint_raised(plan, ac, g_mps2, gains, phase_s, wind_from_rad, m, 0.0, 0.0)
+}
+
+/// [`setpoint`] with the plan's height reference raised by `offset_m` (a join from above,
+/// [`super::height::join_offset_m`]) that descends at `descent_mps` while it is positive:
+/// the height and climb errors are taken from the raised reference (so the tracker flies
+/// the plan's shape on a gentle descent onto it), and so is the energy error of the thrust.
+#[allow(clippy::too_many_arguments)]
+pub fn setpoint_raised(
+    plan: &Plan,
+    ac: &Aircraft,
+    g_mps2: f64,
+    gains: &Gains,
+    phase_s: f64,
+    wind_from_rad: f64,
+    m: &Measured,
+    offset_m: f64,
+    descent_mps: f64,
+) -> Setpoint {
+    let (mut xs, u) = plan.sample(phase_s);
+    let (offset_m, descent_mps) = if offset_m.is_finite() && offset_m > 0.0 {
+        (offset_m, descent_mps.max(0.0))
+    } else {
+        (0.0, 0.0)
+    };
+    xs.h_m += offset_m;
     // The plan's bank a little ahead, for the autopilot's attitude lag.
     let (_, u_lead) = plan.sample(phase_s + gains.lead_s);
     let (gd_plan, pd_plan) = plan_rates(plan, phase_s, gains.rate_window_s);
@@ -309,7 +334,7 @@ pub fn setpoint(
     let psi = true_heading_to_paper_rad(m.yaw_rad, wind_from_rad);
     let e_h = xs.h_m - m.h_m;
     let e_v = xs.v_mps - m.airspeed_mps;
-    let e_climb = xs.v_mps * xs.gamma_rad.sin() - m.climb_mps;
+    let e_climb = xs.v_mps * xs.gamma_rad.sin() - descent_mps - m.climb_mps;
     let e_psi = wrap_pi(xs.psi_rad - psi);
     let q_s = 0.5 * crate::physics::constants::RHO_SEA_LEVEL_KG_M3 * v * v * ac.wing_area_m2;
     let mass = ac.mass_kg;
@@ -388,6 +413,41 @@ mod tests {
         Gains {
             lead_s: 0.0,
             ..Gains::default_settings()
+        }
+    }
+
+    #[test]
+    fn a_raised_reference_flies_the_plan_above_it_and_descends_onto_it() {
+        let ac = Aircraft::paper();
+        let model = FlightModel::new(ac, WindField::new(WindProfile::PAPER));
+        let plan = super::super::plan::steady_circle(&model, 12.0, 20.0, 0.4, 40);
+        let (x, _) = plan.sample(3.0);
+        let from = 1.0;
+        let g = crate::physics::constants::G_MPS2;
+        let at = |h_m: f64| Measured {
+            airspeed_mps: 12.0,
+            yaw_rad: paper_heading_to_true_rad(x.psi_rad, from),
+            h_m,
+            climb_mps: 0.0,
+            roll_rad: 0.4,
+        };
+        let on_plan = setpoint(&plan, &ac, g, &gains(), 3.0, from, &at(20.0));
+        // 7 m above the plan with the reference raised 7 m: the plan's own setpoint.
+        let raised = setpoint_raised(&plan, &ac, g, &gains(), 3.0, from, &at(27.0), 7.0, 0.0);
+        assert!(
+            (raised.pitch_rad - on_plan.pitch_rad).abs() < 1e-9,
+            "{raised:?}"
+        );
+        assert!((raised.thrust - on_plan.thrust).abs() < 1e-9);
+        assert!(raised.e_h_m.abs() < 1e-12 && (raised.h_plan_m - 27.0).abs() < 1e-12);
+        // Descending at 1 m/s: less lift, a lower pitch, the same bank.
+        let down = setpoint_raised(&plan, &ac, g, &gains(), 3.0, from, &at(27.0), 7.0, 1.0);
+        assert!(down.pitch_rad < on_plan.pitch_rad - 0.01, "{down:?}");
+        assert!((down.roll_rad - on_plan.roll_rad).abs() < 0.05);
+        // No offset (or a non-finite one): the plain setpoint.
+        for o in [0.0, -3.0, f64::NAN] {
+            let p = setpoint_raised(&plan, &ac, g, &gains(), 3.0, from, &at(20.0), o, 1.0);
+            assert_eq!(p, on_plan);
         }
     }
 
