@@ -81,10 +81,18 @@ struct Condition {
     exponent: f64,
 }
 
+/// Solar hours of day 180 at 45 deg N with calm-air entries only (the companion's): sun
+/// elevations 0.7-57 deg in steps of about 3 deg up to 33 deg. A calm cycle depends only on
+/// the sun's elevation and intensity (every azimuth is a turned image), and the low-sun
+/// cycles, which bank toward the sun, change most with the elevation.
+const COMPANION_CALM_HOURS: [f64; 13] = [
+    4.4, 4.5, 4.7, 5.0, 5.6, 5.9, 6.2, 6.5, 6.8, 7.2, 7.6, 9.0, 10.0,
+];
+
 /// The grid: solar hours of day 180 at 45 deg N (night once: the sun's azimuth does not
 /// matter there), wind directions, speeds at 20 m (calm air included: the no-wind cycles the
-/// DS plans are compared with) and exponents. Its values lie between the round numbers a
-/// test set would use.
+/// DS plans are compared with) and exponents, then for the companion the calm-only suns of
+/// [`COMPANION_CALM_HOURS`]. Its values lie between the round numbers a test set would use.
 fn grid(s: AtlasSettings) -> Vec<Condition> {
     let (hours, dirs, speeds, exps): (&[f64], &[f64], &[f64], &[f64]) = match s {
         AtlasSettings::Paper => (
@@ -121,6 +129,14 @@ fn grid(s: AtlasSettings) -> Vec<Condition> {
                 }
             }
         }
+    }
+    if s == AtlasSettings::Companion {
+        out.extend(COMPANION_CALM_HOURS.iter().map(|&hour| Condition {
+            hour,
+            wind_from_deg: 0.0,
+            v20_mps: 0.0,
+            exponent: exps[0],
+        }));
     }
     out
 }
@@ -238,6 +254,13 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
         default_multistart: false,
         ..SearchSettings::default()
     };
+    // Calm conditions are cheap and their best cycles lie in basins the t_f ladder misses
+    // (a sun-facing loop): they also run the default multistart, and every calm condition
+    // is searched again from an earlier atlas's entry as a warm start.
+    let calm_set = SearchSettings {
+        default_multistart: true,
+        ..SearchSettings::default()
+    };
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(a.threads.max(1))
         .build()
@@ -277,8 +300,13 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
         }
         _ => vec![None; keys.len()],
     };
-    // 1. The exhaustive search of every condition not given (conditions in parallel).
-    let todo = earlier.iter().filter(|e| e.is_none()).count();
+    // 1. The exhaustive search of every condition not given, and of every calm one
+    // (conditions in parallel).
+    let todo = earlier
+        .iter()
+        .zip(&keys)
+        .filter(|(e, k)| e.is_none() || k.is_calm())
+        .count();
     let pb = super::day::progress(todo as u64, "atlas search");
     let found: Vec<Option<dynsoar::optim::CycleSolution>> =
         pool.install(|| {
@@ -287,13 +315,26 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
                 .zip(conds.par_iter())
                 .zip(earlier.par_iter())
                 .map(|((p, c), old)| {
-                    if let Some(o) = old {
+                    let calm = Key::of(p).is_calm();
+                    if let (Some(o), false) = (old, calm) {
                         return Some(o.clone());
                     }
-                    let r = search_cycle(p, &[], &set);
+                    let warm: Vec<&dynsoar::optim::CycleSolution> = old.iter().collect();
+                    let r = search_cycle(p, &warm, if calm { &calm_set } else { &set });
                     pb.inc(1);
                     match r {
-                        Ok(o) => {
+                        Ok(mut o) => {
+                            // Never worse than the earlier entry.
+                            if let Some(e) = old {
+                                let better = o
+                                    .best
+                                    .as_ref()
+                                    .is_some_and(|b| b.avg_net_power_w > e.avg_net_power_w);
+                                if !better {
+                                    o.best = Some(e.clone());
+                                    o.best_label = "earlier atlas".into();
+                                }
+                            }
                             say(
                                 &pb,
                                 format!(
@@ -313,7 +354,7 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
                         }
                         Err(e) => {
                             say(&pb, format!("hour {:4.1}: {e}", c.hour));
-                            None
+                            old.clone()
                         }
                     }
                 })
@@ -326,7 +367,9 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
     // cycles, in rounds, until none improves.
     if a.rounds > 0 {
         // Neighbours by the distance of their nearest image under the problem's symmetries
-        // (a condition's own mirror image included).
+        // (a condition's own mirror image included); a calm condition continues from the
+        // nearest image of every other calm condition (a one-parameter family: the sun's
+        // elevation), so a better basin found at one elevation reaches them all.
         let keys = &keys;
         let neighbours: Vec<Vec<(usize, Symmetry)>> = (0..keys.len())
             .map(|i| {
@@ -340,10 +383,21 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
                     })
                     .collect();
                 d.sort_by(|x, y| x.0.total_cmp(&y.0));
-                d.into_iter()
-                    .take(a.neighbours)
-                    .map(|(_, j, s)| (j, s))
-                    .collect()
+                if keys[i].is_calm() {
+                    let mut seen = vec![false; keys.len()];
+                    let mut out = Vec::new();
+                    for (_, j, s) in d {
+                        if keys[j].is_calm() && !std::mem::replace(&mut seen[j], true) {
+                            out.push((j, s));
+                        }
+                    }
+                    out
+                } else {
+                    d.into_iter()
+                        .take(a.neighbours)
+                        .map(|(_, j, s)| (j, s))
+                        .collect()
+                }
             })
             .collect();
         let pb = super::day::progress((problems.len() * a.rounds) as u64, "atlas continuation");

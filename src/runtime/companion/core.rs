@@ -1591,10 +1591,17 @@ impl Companion {
             return;
         };
         let (xs, _) = plan.sample(ph);
+        // How much of the plan the approach's loiter (its height, the airspeed flown) meets:
+        // a plan it seldom meets is joined from above.
         let hv: Vec<(f64, f64)> = plan.states.iter().map(|x| (x.h_m, x.v_mps)).collect();
+        let approach_h = height::approach_height_m(
+            plan_mean_h_m(plan),
+            self.floor_m(),
+            self.opts.config.height.safe_join_m,
+        );
         let near = height::near_fraction(
             &hv,
-            m.h_m,
+            approach_h,
             m.airspeed_mps,
             env.join_height_m,
             env.join_speed_mps,

@@ -388,9 +388,11 @@ pub const JOIN_ABOVE_NEAR_FRACTION: f64 = 0.1;
 ///
 /// Within `join_height_m` of the plan's height at the join phase: joined as it is (offset 0,
 /// the tracker's height feedback takes the difference). Above that, only when at most
-/// [`JOIN_ABOVE_NEAR_FRACTION`] of the plan could be joined as it is (`near_fraction`, from
-/// [`near_fraction`]: a cycle wholly or mostly below the approach's loiter, or much slower
-/// than it, which a heading-matched join would wait for in vain), and from at most
+/// [`JOIN_ABOVE_NEAR_FRACTION`] of the plan could be joined as it is from the approach's
+/// loiter (`near_fraction`, [`near_fraction`] at the approach height and the airspeed
+/// flown: a cycle wholly or mostly below that loiter, or much slower than it, which a
+/// heading-matched join would wait for in vain; a taller cycle is joined where it passes
+/// the loiter), and from at most
 /// `join_height_m + above_max_m` over the plan: the offset is the aircraft's height above
 /// the plan, so the reference starts where the aircraft is. Below the plan (or non-finite
 /// inputs): None.
