@@ -19,7 +19,7 @@ use super::tracker;
 use super::vehicle::{Input, Stream, VehicleClock, VehicleState};
 use super::{
     plane_mode_name, Options, Snapshot, Summary, ENGAGE_MARGIN_M, PLANE_MODE_GUIDED,
-    RECOVERY_MAX_S, RECOVERY_MIN_S, REENGAGE_HOLD_S,
+    RECOVERY_MAX_S, RECOVERY_MIN_S,
 };
 use crate::physics::loiter::{loiter_power, Loiter, LoiterPower};
 use crate::physics::sun::Sun;
@@ -66,11 +66,6 @@ pub struct Companion {
     survey_tried: bool,
     /// The floor margin of the plan held (its wingtip clearance was made for it), m.
     plan_margin_m: Option<f64>,
-    /// Extra wingtip clearance of the plans after pull-out guard stops, m
-    /// ([`height::raised_pull_out_reserve_m`]).
-    pull_out_reserve_m: f64,
-    /// Flight time the height guard last stopped steering, s.
-    guard_off_s: Option<f64>,
     /// Flight time of the latest input or tick, s.
     t_s: f64,
     /// `time_boot_ms` of the last ATTITUDE the measurements took.
@@ -193,8 +188,6 @@ impl Companion {
             survey: None,
             survey_tried: false,
             plan_margin_m: None,
-            pull_out_reserve_m: 0.0,
-            guard_off_s: None,
             t_s: 0.0,
             last_attitude_boot_ms: None,
             v: VehicleState::new(),
@@ -809,7 +802,6 @@ impl Companion {
             if h < floor {
                 let t = self.flight_now(now);
                 self.disengage(&format!("height {h:.1} m below {floor:.1} m"), t);
-                self.guard_off_s = Some(t);
                 return;
             }
         }
@@ -826,16 +818,6 @@ impl Companion {
                     ),
                     t,
                 );
-                self.guard_off_s = Some(t);
-                let r = height::raised_pull_out_reserve_m(self.pull_out_reserve_m, floor, po);
-                if r > self.pull_out_reserve_m {
-                    self.pull_out_reserve_m = r;
-                    self.force_replan = true;
-                    self.status(
-                        apm::MavSeverity::MAV_SEVERITY_NOTICE,
-                        &format!("DS pull-out reserve {r:.1} m: re-planning"),
-                    );
-                }
             }
         }
     }
@@ -1288,10 +1270,7 @@ impl Companion {
             wind: w.field(),
             sun,
             attenuation: att,
-            h_clearance_m: self.params.get(Param::HMin)
-                + margin
-                + env.plan_clearance_m
-                + self.pull_out_reserve_m,
+            h_clearance_m: self.params.get(Param::HMin) + margin + env.plan_clearance_m,
             nodes: p.nodes,
             control_rate_weight_w: p.control_rate_weight_w,
             objective: crate::optim::Objective::from_code(self.params.get(Param::Obj))
@@ -1556,13 +1535,6 @@ impl Companion {
             self.eng = Engagement::Standby(Wait::Envelope(format!(
                 "h {:.1} m or its pull-out below {floor:.1} m",
                 m.h_m
-            )));
-            return;
-        }
-        if let Some(off) = self.guard_off_s.filter(|&g| t - g < REENGAGE_HOLD_S) {
-            self.eng = Engagement::Standby(Wait::Envelope(format!(
-                "held {:.0} s after the height guard",
-                (REENGAGE_HOLD_S - (t - off)).max(0.0)
             )));
             return;
         }

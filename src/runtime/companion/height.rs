@@ -437,33 +437,6 @@ pub fn join_speed_ok(
     offset_m > 0.0 && dv > 0.0 && excess_m <= join_height_m + above_max_m.max(0.0)
 }
 
-/// Largest pull-out reserve the plans' wingtip clearance carries, m.
-pub const MAX_PULL_OUT_RESERVE_M: f64 = 10.0;
-/// What a pull-out guard stop adds to the reserve beyond its shortfall, m.
-pub const PULL_OUT_RESERVE_STEP_M: f64 = 0.5;
-
-/// The pull-out reserve after the guard stopped a dive whose predicted pull-out
-/// `pull_out_m` fell short of `floor_m`, m.
-///
-/// A plan's lowest point is `plan_clearance_m` above the floor, and its dives are planned
-/// to pull out there; the guard predicts the companion's own recovery (wings level, through
-/// the measured attitude response), which bottoms out lower. When that shortfall exceeds the
-/// plan clearance every such dive is stopped, so the plans that follow keep the shortfall
-/// and [`PULL_OUT_RESERVE_STEP_M`] more above the floor (at most
-/// [`MAX_PULL_OUT_RESERVE_M`]); the guard's floor itself does not move.
-pub fn raised_pull_out_reserve_m(reserve_m: f64, floor_m: f64, pull_out_m: f64) -> f64 {
-    let shortfall = floor_m - pull_out_m;
-    let r = if reserve_m.is_finite() {
-        reserve_m.max(0.0)
-    } else {
-        0.0
-    };
-    if !shortfall.is_finite() {
-        return (r + PULL_OUT_RESERVE_STEP_M).min(MAX_PULL_OUT_RESERVE_M);
-    }
-    (r + shortfall.max(0.0) + PULL_OUT_RESERVE_STEP_M).min(MAX_PULL_OUT_RESERVE_M)
-}
-
 /// Share of the plan's nodes `(height m, airspeed m/s)` at which a join as it is would be
 /// accepted from height `h_m` and airspeed `v_mps`: within `join_height_m` and
 /// `join_speed_mps` of them.
@@ -548,19 +521,6 @@ mod tests {
         // Slower than the plan beyond the tolerance: never.
         assert!(!join_speed_ok(14.0, 8.5, 7.0, 5.0, 4.0, 12.0));
         assert!(!join_speed_ok(8.5, f64::NAN, 7.0, 5.0, 4.0, 12.0));
-        // Each guard stop raises the reserve by its shortfall and a step, up to the cap.
-        let r = raised_pull_out_reserve_m(0.0, 3.0, 2.4);
-        assert!((r - 1.1).abs() < 1e-12, "{r}");
-        let r2 = raised_pull_out_reserve_m(r, 3.0, 2.8);
-        assert!((r2 - 1.8).abs() < 1e-12, "{r2}");
-        assert_eq!(
-            raised_pull_out_reserve_m(9.8, 3.0, 1.0),
-            MAX_PULL_OUT_RESERVE_M
-        );
-        assert_eq!(
-            raised_pull_out_reserve_m(f64::NAN, 3.0, f64::NAN),
-            PULL_OUT_RESERVE_STEP_M
-        );
         // The descent: bounded rate, down to zero and no further.
         assert!((descend_offset_m(7.0, 1.0, 0.5) - 6.5).abs() < 1e-12);
         assert_eq!(descend_offset_m(0.3, 1.0, 0.5), 0.0);

@@ -75,12 +75,6 @@ pub const PLANE_MODE_LOITER: u32 = 12;
 /// have to engage, and to end a recovery.
 pub const ENGAGE_MARGIN_M: f64 = 1.0;
 
-/// After the height guard stopped steering (below the floor, or a pull-out predicted below
-/// it), no engagement for this long, s of flight time: the autopilot's own navigation
-/// settles the aircraft, and the re-plan with the raised pull-out reserve
-/// ([`height::raised_pull_out_reserve_m`]) arrives, instead of a join at the next instant.
-pub const REENGAGE_HOLD_S: f64 = 10.0;
-
 /// Shortest recovery after a disengagement in GUIDED, s of flight time.
 pub const RECOVERY_MIN_S: f64 = 0.5;
 /// Longest recovery, s of flight time: then the autopilot's navigation takes over (after its

@@ -486,8 +486,7 @@ fn low_height_disengages_into_a_recovery_that_ends_once_clear_and_climbing() {
         })
         .collect();
     assert!(!rec.is_empty() && rec.iter().all(|&t| t == 1.0), "{rec:?}");
-    // Climbing back to 20 m: the recovery ends with a STATUSTEXT, then, once the hold after
-    // the guard has passed, it may engage again.
+    // Climbing back to 20 m: the recovery ends with a STATUSTEXT, then it may engage again.
     s.h_m = 20.0;
     s.climb_mps = 1.0;
     s.fly(1.0);
@@ -498,13 +497,6 @@ fn low_height_disengages_into_a_recovery_that_ends_once_clear_and_climbing() {
     );
     s.climb_mps = 0.0;
     s.fly(0.5);
-    assert!(!s.core.engaged());
-    assert!(
-        s.core.describe().contains("after the height guard"),
-        "{}",
-        s.core.describe()
-    );
-    s.fly(super::REENGAGE_HOLD_S);
     assert!(s.core.engaged(), "{:?}", s.core.engagement());
     assert_eq!(s.core.summary().recoveries, 1);
 }
@@ -548,7 +540,6 @@ fn a_dive_whose_pull_out_would_reach_the_floor_disengages_above_it() {
         po < floor,
         "scenario: pull-out {po} above the floor {floor}"
     );
-    let before = s.requests.last().map(|r| r.h_clearance_m);
     s.state();
     assert!(recovering(&s));
     assert!(
@@ -556,25 +547,6 @@ fn a_dive_whose_pull_out_would_reach_the_floor_disengages_above_it() {
         "{:?}",
         s.texts()
     );
-    // The shortfall goes into the plans' clearance: a re-plan at once, its wingtip
-    // clearance raised by the shortfall and a step (the guard's floor unchanged).
-    assert!(
-        s.texts()
-            .iter()
-            .any(|t| t.starts_with("DS pull-out reserve") && t.ends_with("re-planning")),
-        "{:?}",
-        s.texts()
-    );
-    let n0 = s.requests.len();
-    s.fly(super::RECOVERY_MAX_S + 1.0);
-    assert!(s.requests.len() > n0, "no re-plan");
-    let after = s.requests.last().map(|r| r.h_clearance_m);
-    let (b, a) = (before.unwrap(), after.unwrap());
-    assert!(
-        a > b + super::height::PULL_OUT_RESERVE_STEP_M,
-        "clearance {b} -> {a}"
-    );
-    assert!((s.core.params().floor_m() - floor).abs() < 1e-9);
 }
 
 #[test]
