@@ -314,8 +314,9 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
                 .par_iter()
                 .zip(conds.par_iter())
                 .zip(earlier.par_iter())
-                .map(|((p, c), old)| {
-                    let calm = Key::of(p).is_calm();
+                .zip(keys.par_iter())
+                .map(|(((p, c), old), k)| {
+                    let calm = k.is_calm();
                     if let (Some(o), false) = (old, calm) {
                         return Some(o.clone());
                     }

@@ -1565,15 +1565,9 @@ impl Companion {
         let (xs, _) = plan.sample(ph);
         // How much of the plan the approach's loiter (its height, the airspeed flown) meets:
         // a plan it seldom meets is joined from above.
-        let hv: Vec<(f64, f64)> = plan.states.iter().map(|x| (x.h_m, x.v_mps)).collect();
-        let approach_h = height::approach_height_m(
-            plan_mean_h_m(plan),
-            self.floor_m(),
-            self.opts.config.height.safe_join_m,
-        );
         let near = height::near_fraction(
-            &hv,
-            approach_h,
+            plan.states.iter().map(|x| (x.h_m, x.v_mps)),
+            self.approach_height_m(plan),
             m.airspeed_mps,
             env.join_height_m,
             env.join_speed_mps,
@@ -2089,10 +2083,8 @@ impl Companion {
             return;
         };
         let n = plan.states.len() as f64;
-        let h_mean = plan_mean_h_m(plan);
         let v_mean = plan.states.iter().map(|x| x.v_mps).sum::<f64>() / n;
-        let h_join =
-            height::approach_height_m(h_mean, self.floor_m(), self.opts.config.height.safe_join_m);
+        let h_join = self.approach_height_m(plan);
         let radius = (v_mean * plan.tf_s / std::f64::consts::TAU).clamp(10.0, 500.0);
         // psi increasing is clockwise seen from above; DO_REPOSITION param4 != 0 is CCW.
         let ccw = plan.turn_sign < 0.0;
@@ -2100,6 +2092,16 @@ impl Companion {
         let m = output::reposition(self.target(), lat, lon, h_join, radius, ccw);
         self.outbox.push(m);
         tracing::info!("approach: guided loiter at {h_join:.1} m, radius {radius:.0} m");
+    }
+
+    /// The height the approach brings the guided loiter to for `plan`
+    /// ([`height::approach_height_m`]), m.
+    fn approach_height_m(&self, plan: &Plan) -> f64 {
+        height::approach_height_m(
+            plan_mean_h_m(plan),
+            self.floor_m(),
+            self.opts.config.height.safe_join_m,
+        )
     }
 
     /// A live snapshot for progress displays.
@@ -2144,12 +2146,12 @@ impl Companion {
     }
 }
 
-/// The band of heights a plan flies, m (None for an empty or non-finite plan).
 /// Mean height of a plan's nodes, m.
 fn plan_mean_h_m(p: &Plan) -> f64 {
     p.states.iter().map(|x| x.h_m).sum::<f64>() / p.states.len().max(1) as f64
 }
 
+/// The band of heights a plan flies, m (None for an empty or non-finite plan).
 fn plan_band_m(p: &Plan) -> Option<(f64, f64)> {
     let lo = p.states.iter().map(|x| x.h_m).fold(f64::INFINITY, f64::min);
     let hi = p

@@ -31,8 +31,8 @@
 //!   ([`TrackingStat`]).
 //!
 //! The approach (the autopilot's guided loiter before joining) never targets a height below
-//! `safe_join_m` ([`approach_height_m`]). A plan that lies wholly below the approach height
-//! less the join tolerance is joined from above ([`join_offset_m`]): the tracker's height
+//! `safe_join_m` ([`approach_height_m`]). A plan that loiter seldom meets in height and
+//! airspeed ([`near_fraction`]) is joined from above ([`join_offset_m`]): the tracker's height
 //! reference is the plan's raised by an offset that starts at the aircraft's height above
 //! the plan and runs down to zero at a bounded rate ([`descend_offset_m`]).
 
@@ -441,17 +441,20 @@ pub fn join_speed_ok(
 /// accepted from height `h_m` and airspeed `v_mps`: within `join_height_m` and
 /// `join_speed_mps` of them.
 pub fn near_fraction(
-    plan_hv: &[(f64, f64)],
+    plan_hv: impl IntoIterator<Item = (f64, f64)>,
     h_m: f64,
     v_mps: f64,
     join_height_m: f64,
     join_speed_mps: f64,
 ) -> f64 {
-    let near = plan_hv
-        .iter()
-        .filter(|&&(h, v)| (h - h_m).abs() <= join_height_m && (v - v_mps).abs() <= join_speed_mps)
-        .count();
-    near as f64 / plan_hv.len().max(1) as f64
+    let (mut n, mut near) = (0usize, 0usize);
+    for (h, v) in plan_hv {
+        n += 1;
+        if (h - h_m).abs() <= join_height_m && (v - v_mps).abs() <= join_speed_mps {
+            near += 1;
+        }
+    }
+    near as f64 / n.max(1) as f64
 }
 
 /// The join offset after `dt_s` more of flight: down at `rate_mps`, never below zero, m.
@@ -483,16 +486,16 @@ mod tests {
         };
         // A cycle 4-8 m up and the approach's loiter at 12 m: only its top comes within 4 m.
         let low = ring(6.0, 2.0, 10.0);
-        let f_low = near_fraction(&low, 12.0, 10.0, 4.0, 5.0);
+        let f_low = near_fraction(low.iter().copied(), 12.0, 10.0, 4.0, 5.0);
         assert!(f_low > 0.0 && f_low <= JOIN_ABOVE_NEAR_FRACTION, "{f_low}");
         // Flown slowly, 8.5 m/s against the loiter's 14: no node where a join as it is would
         // be accepted.
         let slow = ring(7.0, 1.0, 8.5);
-        assert!(near_fraction(&slow, 8.0, 14.0, 4.0, 5.0) == 0.0);
-        assert!(near_fraction(&slow, 8.0, 12.0, 4.0, 5.0) == 1.0);
+        assert!(near_fraction(slow.iter().copied(), 8.0, 14.0, 4.0, 5.0) == 0.0);
+        assert!(near_fraction(slow.iter().copied(), 8.0, 12.0, 4.0, 5.0) == 1.0);
         // A dynamic-soaring cycle 3-25 m: much of it passes 12 m +- 4.
         let tall = ring(14.0, 11.0, 12.0);
-        let f_tall = near_fraction(&tall, 14.0, 12.0, 4.0, 5.0);
+        let f_tall = near_fraction(tall.iter().copied(), 14.0, 12.0, 4.0, 5.0);
         assert!(f_tall > JOIN_ABOVE_NEAR_FRACTION, "{f_tall}");
         // Near the plan at the join phase: joined as it is, whatever the rest of the plan.
         assert_eq!(join_offset_m(12.0, 14.5, f_tall, 4.0, 12.0), Some(0.0));
@@ -508,7 +511,7 @@ mod tests {
         assert_eq!(join_offset_m(10.0, 5.0, 0.0, 4.0, 12.0), None);
         assert_eq!(join_offset_m(5.0, 12.0, f_low, 4.0, 0.0), None);
         assert_eq!(join_offset_m(5.0, f64::NAN, f_low, 4.0, 12.0), None);
-        assert_eq!(near_fraction(&[], 12.0, 12.0, 4.0, 5.0), 0.0);
+        assert_eq!(near_fraction([], 12.0, 12.0, 4.0, 5.0), 0.0);
         // The loiter's 14 m/s against a slow cycle's 8.5 m/s, 7 m above it: 13.3 m of excess
         // specific energy, within 4 + 12 m, so only joining from above.
         assert!(join_speed_ok(8.5, 14.0, 7.0, 5.0, 4.0, 12.0));
