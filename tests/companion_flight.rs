@@ -1,9 +1,9 @@
 //! The companion flying the optimiser's plan in the paper's dusk scenario against the real
 //! `dynsoar-sitl` at speed-up: it engages, flies at least 20 consecutive cycles without
 //! touching the ground, with the SITL battery's net energy per cycle within 20 % of the
-//! plan's, a change of
-//! the SITL's wind (`SIM_*` PARAM_SET) is tracked by the estimator and re-planned, and the pilot's LOITER stops the stream within 0.2 s of flight time of the
-//! HEARTBEAT that shows it.
+//! plan's; a change of the SITL's wind (`SIM_*` PARAM_SET) is tracked by the estimator, which
+//! stays on the new wind, and re-planned; and the pilot's LOITER stops the stream within 0.2 s
+//! of flight time of the HEARTBEAT that shows it.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 mod common;
@@ -38,9 +38,10 @@ fn dusk_flight_engages_holds_energy_tracks_wind_change_and_stops_on_loiter() {
         );
     }
     // The SITL's wind changes in flight: V_R 8 -> 9 m/s, p 0.25 -> 0.30.
+    let t_change = std::time::Instant::now();
     s.tap.param_set(1, 1, "SIM_WIND_SPD", 9.0);
     s.tap.param_set(1, 1, "SIM_WIND_EXP", 0.30);
-    let converged = wait_for(&s.tap, 40.0, |ev| {
+    let near_new_wind = |ev: &[dynsoar::runtime::companion::tap::TapEvent]| {
         let last = |name: &str| {
             ev.iter()
                 .rev()
@@ -55,8 +56,41 @@ fn dusk_flight_engages_holds_energy_tracks_wind_change_and_stops_on_loiter() {
                 .unwrap_or(f64::NAN)
         };
         (last("DS_VR") - 9.0).abs() < 0.4 && (last("DS_P") - 0.30).abs() < 0.04
-    });
-    std::thread::sleep(Duration::from_secs(3));
+    };
+    let converged = wait_for(&s.tap, 40.0, near_new_wind);
+    // ... and stays there (a biased fit drifts away once the old data is forgotten): 25 s
+    // of flight later.
+    std::thread::sleep(Duration::from_secs(5));
+    let stays = near_new_wind(&s.tap.events());
+    // The estimate's course after the change (its last value in each wall second), for the
+    // record and for a failure.
+    let course: Vec<String> = {
+        let mut vr = f64::NAN;
+        let mut out: Vec<(u64, String)> = Vec::new();
+        for e in s
+            .tap
+            .events()
+            .iter()
+            .filter(|e| e.from_companion && e.at >= t_change)
+        {
+            if let Some(M::NAMED_VALUE_FLOAT(n)) = &e.msg {
+                match n.name.to_str().unwrap_or("") {
+                    "DS_VR" => vr = n.value as f64,
+                    "DS_P" => {
+                        let sec = (e.at - t_change).as_secs();
+                        let v = format!("{sec}s {vr:.2}/{:.3}", n.value);
+                        match out.last_mut() {
+                            Some(last) if last.0 == sec => last.1 = v,
+                            _ => out.push((sec, v)),
+                        }
+                    }
+                    _ => {}
+                }
+            }
+        }
+        out.into_iter().map(|(_, v)| v).collect()
+    };
+    eprintln!("wind estimate after the change (wall s, V_R m/s / p): {course:?}");
     // The pilot takes over.
     s.tap.set_mode(1, PLANE_MODE_LOITER);
     std::thread::sleep(Duration::from_secs(2));
@@ -85,7 +119,11 @@ fn dusk_flight_engages_holds_energy_tracks_wind_change_and_stops_on_loiter() {
     );
     assert!(
         converged,
-        "estimator did not converge to the new wind: {texts:?}"
+        "estimator did not converge to the new wind: {course:?} {texts:?}"
+    );
+    assert!(
+        stays,
+        "the wind estimate left the new wind after converging: {course:?}"
     );
 
     // 20 consecutive cycles: the first 21 cycle markers come before any disengagement.

@@ -165,12 +165,14 @@ impl Sensors {
         (p.state.v_mps + self.airspeed_err_mps).max(0.0)
     }
 
-    /// Roll, pitch and yaw (yaw wrapped to `(-pi, pi]`), rad.
+    /// Roll, pitch and yaw (yaw wrapped to `(-pi, pi]`), rad: the body attitude an AHRS
+    /// measures. Roll and pitch are the plant's (its roll is the bank `mu`); the yaw is the
+    /// body's ([`body_yaw_rad`]), not the heading of the air velocity.
     pub fn attitude_rad(&self, p: &Plant) -> [f64; 3] {
         [
             p.roll_rad + self.attitude_err_rad[0],
             p.pitch_rad + self.attitude_err_rad[1],
-            wrap_pi(p.yaw_rad() + self.attitude_err_rad[2]),
+            wrap_pi(body_yaw_rad(p) + self.attitude_err_rad[2]),
         ]
     }
 
@@ -212,6 +214,16 @@ impl Sensors {
     }
 }
 
+/// The body's true yaw, rad: the heading of the body `x` axis, `~alpha sin(mu)` off the air
+/// velocity's heading ([`dynsoar::physics::attitude::body_euler_rad`], with the angle of
+/// attack that the plant's pitch gives at its flight-path angle and bank).
+pub fn body_yaw_rad(p: &Plant) -> f64 {
+    use dynsoar::physics::attitude::{alpha_from_pitch, body_euler_rad};
+    let gamma = p.state.gamma_rad;
+    let alpha = alpha_from_pitch(p.pitch_rad, gamma, p.roll_rad);
+    body_euler_rad(gamma, p.yaw_rad(), p.roll_rad, alpha)[2]
+}
+
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -240,6 +252,41 @@ mod tests {
         assert!(s.rangefinder_m(&p).is_none());
         p.state.h_m = 5.0;
         assert_eq!(s.baro_h_m(&p), 5.0);
+    }
+
+    #[test]
+    fn the_wind_triangle_on_the_reported_attitude_recovers_the_wind_in_a_banked_climb() {
+        use dynsoar::physics::attitude::{alpha_from_pitch, body_euler_rad};
+        use dynsoar::runtime::companion::wind_estimate::{wind_triangle, TriangleInput};
+        let mut p = plant();
+        let s = Sensors::new(&SensorsFile::default(), 0);
+        for &(gamma, mu, alpha) in &[(0.0, 1.05, 0.15), (0.35, -0.9, 0.12), (-0.4, 0.7, 0.1)] {
+            p.state.gamma_rad = gamma;
+            p.state.h_m = 12.0;
+            p.roll_rad = mu;
+            p.pitch_rad = body_euler_rad(gamma, p.yaw_rad(), mu, alpha)[1];
+            assert!((alpha_from_pitch(p.pitch_rad, gamma, mu) - alpha).abs() < 1e-9);
+            let [roll, pitch, yaw] = s.attitude_rad(&p);
+            // The reported yaw is the body's, several degrees off the velocity's heading.
+            let off = dynsoar::physics::frames::wrap_pi(yaw - p.yaw_rad());
+            assert!(off.abs() > 0.5 * alpha * mu.sin().abs(), "yaw offset {off}");
+            let (w, _) = wind_triangle(&TriangleInput {
+                v_ground_ned_mps: s.gps_velocity_ned_mps(&p),
+                eas_mps: s.airspeed_mps(&p),
+                alt_msl_m: f64::NAN,
+                roll_rad: roll,
+                pitch_rad: pitch,
+                yaw_rad: yaw,
+            })
+            .unwrap();
+            let truth = true_wind_ne_mps(&p);
+            let err = (w[0] - truth[0]).hypot(w[1] - truth[1]);
+            // The roll is the bank (the body's Euler roll differs by ~alpha sin(mu) sin(gamma)).
+            assert!(
+                err < 0.25,
+                "{gamma} {mu} {alpha}: wind {w:?} against {truth:?}"
+            );
+        }
     }
 
     #[test]
