@@ -281,9 +281,10 @@ mod tests {
             .unwrap();
             let truth = true_wind_ne_mps(&p);
             let err = (w[0] - truth[0]).hypot(w[1] - truth[1]);
-            // The roll is the bank (the body's Euler roll differs by ~alpha sin(mu) sin(gamma)).
+            // 0.02-0.10 m/s: the roll is the bank, and the body's Euler roll differs by
+            // ~alpha sin(mu) sin(gamma). With the velocity's heading as yaw it is ~1.8 m/s.
             assert!(
-                err < 0.25,
+                err < 0.15,
                 "{gamma} {mu} {alpha}: wind {w:?} against {truth:?}"
             );
         }
