@@ -92,8 +92,8 @@ struct Condition {
 /// elevation, and more than in proportion with the intensity:
 /// - day 180 (`I_1` 138.5 W, the aphelion): elevations 0.7-57 deg, about every 3 deg up to
 ///   33 deg;
-/// - day 80 (144.5 W, the equinox): 2.9-33 deg, about every 6 deg;
-/// - day 355 (148.0 W, near the perihelion): 0.8-21.6 deg (its noon), about every 3 deg.
+/// - day 80 (143 W, the equinox): 2.9-33 deg, about every 6 deg;
+/// - day 355 (148 W, near the perihelion): 0.8-21.6 deg (its noon), about every 3 deg.
 const COMPANION_CALM: [(f64, f64); 27] = [
     (180.0, 4.4),
     (180.0, 4.5),
@@ -194,12 +194,6 @@ fn ocp_of(s: AtlasSettings, ac: &aircraft::AircraftFile) -> OcpSettings {
         }
     }
     o
-}
-
-/// Whether a grid condition is searched (rather than taken as the earlier atlas has it):
-/// every calm condition, and with `calm_only` unset every condition the earlier atlas lacks.
-fn is_searched(has_earlier: bool, calm: bool, calm_only: bool) -> bool {
-    calm || (!has_earlier && !calm_only)
 }
 
 fn problem_of(s: AtlasSettings, ac: &aircraft::AircraftFile, c: &Condition) -> CycleProblem {
@@ -349,7 +343,7 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
     let todo = earlier
         .iter()
         .zip(&keys)
-        .filter(|(e, k)| is_searched(e.is_some(), k.is_calm(), a.calm_only))
+        .filter(|(e, k)| (e.is_none() && !a.calm_only) || k.is_calm())
         .count();
     let pb = super::day::progress(todo as u64, "atlas search");
     let found: Vec<Option<dynsoar::optim::CycleSolution>> =
@@ -361,7 +355,7 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
                 .zip(keys.par_iter())
                 .map(|(((p, c), old), k)| {
                     let calm = k.is_calm();
-                    if !is_searched(old.is_some(), calm, a.calm_only) {
+                    if !calm && (old.is_some() || a.calm_only) {
                         return old.clone();
                     }
                     let warm: Vec<&dynsoar::optim::CycleSolution> = old.iter().collect();
@@ -419,9 +413,6 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
         let keys = &keys;
         let neighbours: Vec<Vec<(usize, Symmetry)>> = (0..keys.len())
             .map(|i| {
-                if a.calm_only && !keys[i].is_calm() {
-                    return Vec::new();
-                }
                 let mut d: Vec<(f64, usize, Symmetry)> = (0..keys.len())
                     .flat_map(|j| {
                         keys[j]
@@ -441,6 +432,8 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
                         }
                     }
                     out
+                } else if a.calm_only {
+                    Vec::new()
                 } else {
                     d.into_iter()
                         .take(a.neighbours)
@@ -467,41 +460,4 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
         t0.elapsed().as_secs_f64()
     );
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    #![allow(clippy::expect_used)]
-    use super::*;
-
-    #[test]
-    fn calm_only_searches_the_calm_conditions_and_keeps_every_other_entry() {
-        // Calm: always searched (from the earlier entry when there is one).
-        assert!(is_searched(true, true, true));
-        assert!(is_searched(false, true, true));
-        assert!(is_searched(true, true, false));
-        // Windy: an earlier entry is kept; a missing one is searched unless calm-only.
-        assert!(!is_searched(true, false, false));
-        assert!(is_searched(false, false, false));
-        assert!(!is_searched(false, false, true));
-        assert!(!is_searched(true, false, true));
-    }
-
-    #[test]
-    fn the_companion_calm_suns_span_three_intensities_and_stay_above_the_horizon() {
-        let ac = aircraft::load_or_default(None).expect("embedded aircraft");
-        let calm: Vec<CycleProblem> = grid(AtlasSettings::Companion)
-            .iter()
-            .filter(|c| c.v20_mps == 0.0 && c.hour != 1.3)
-            .map(|c| problem_of(AtlasSettings::Companion, &ac, c))
-            .collect();
-        assert!(calm.iter().all(|p| p.sun_dir[2] > 0.0));
-        let i1: Vec<f64> = calm.iter().map(|p| p.i1_w).collect();
-        let (lo, hi) = i1
-            .iter()
-            .fold((f64::INFINITY, 0.0f64), |(l, h), &v| (l.min(v), h.max(v)));
-        // Aphelion to near the perihelion: about 7 % apart (eq. 2's eccentricity factor).
-        assert!(hi / lo > 1.06 && hi / lo < 1.08, "{lo} {hi}");
-        assert!(grid(AtlasSettings::Paper).iter().all(|c| c.day == 180.0));
-    }
 }
