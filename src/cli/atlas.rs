@@ -33,7 +33,7 @@ pub enum Command {
 /// Arguments of `dynsoar atlas build`.
 #[derive(clap::Args, Debug)]
 #[command(
-    after_help = "Examples:\n  nice -n 10 dynsoar atlas build --settings companion --threads 1\n  nice -n 10 dynsoar atlas build --settings paper --threads 1\n\nThe grid (solar hours of day 180 at 45 deg N, wind directions, wind speeds at 20 m and\nexponents) is fixed, so the file is reproducible; rebuild the binary to ship a new file."
+    after_help = "Examples:\n  nice -n 10 dynsoar atlas build --settings companion --threads 1\n  nice -n 10 dynsoar atlas build --settings paper --threads 1\n\nThe grid (solar hours of day 180 at 45 deg N, wind directions, wind speeds at 20 m and\nexponents; for the companion also calm air under suns of days 80, 180 and 355) is fixed, so\nthe file is reproducible; rebuild the binary to ship a new file.\n\nTo raise the no-wind cycles alone, keeping every DS entry:\n  dynsoar atlas build --settings companion --threads 2 --rounds 2 \\\n      --from params/atlas/paper_glider_m40_companion.json --calm-only"
 )]
 pub struct BuildArgs {
     /// Which settings.
@@ -60,6 +60,10 @@ pub struct BuildArgs {
     /// searched); the continuation then improves them.
     #[arg(long)]
     pub from: Option<PathBuf>,
+    /// With `--from`: search and continue only the calm-air conditions (the no-wind
+    /// cycles); every other entry is kept as the earlier atlas has it.
+    #[arg(long, requires = "from")]
+    pub calm_only: bool,
 }
 
 /// Arguments of `dynsoar atlas check`.
@@ -75,24 +79,55 @@ pub struct CheckArgs {
 /// One grid condition.
 #[derive(Clone, Copy, Debug)]
 struct Condition {
+    day: f64,
     hour: f64,
     wind_from_deg: f64,
     v20_mps: f64,
     exponent: f64,
 }
 
-/// Solar hours of day 180 at 45 deg N with calm-air entries only (the companion's): sun
-/// elevations 0.7-57 deg in steps of about 3 deg up to 33 deg. A calm cycle depends only on
-/// the sun's elevation and intensity (every azimuth is a turned image), and the low-sun
-/// cycles, which bank toward the sun, change most with the elevation.
-const COMPANION_CALM_HOURS: [f64; 13] = [
-    4.4, 4.5, 4.7, 5.0, 5.6, 5.9, 6.2, 6.5, 6.8, 7.2, 7.6, 9.0, 10.0,
+/// Days and solar hours at 45 deg N with calm-air entries only (the companion's). A calm
+/// cycle depends only on the sun's elevation and intensity (every azimuth is a turned
+/// image), and the low-sun cycles, which bank toward the sun, change most with the
+/// elevation, and more than in proportion with the intensity:
+/// - day 180 (`I_1` 138.5 W, the aphelion): elevations 0.7-57 deg, about every 3 deg up to
+///   33 deg;
+/// - day 80 (144.5 W, the equinox): 2.9-33 deg, about every 6 deg;
+/// - day 355 (148.0 W, near the perihelion): 0.8-21.6 deg (its noon), about every 3 deg.
+const COMPANION_CALM: [(f64, f64); 27] = [
+    (180.0, 4.4),
+    (180.0, 4.5),
+    (180.0, 4.7),
+    (180.0, 5.0),
+    (180.0, 5.6),
+    (180.0, 5.9),
+    (180.0, 6.2),
+    (180.0, 6.5),
+    (180.0, 6.8),
+    (180.0, 7.2),
+    (180.0, 7.6),
+    (180.0, 9.0),
+    (180.0, 10.0),
+    (80.0, 6.3),
+    (80.0, 6.8),
+    (80.0, 7.4),
+    (80.0, 8.0),
+    (80.0, 8.7),
+    (80.0, 9.4),
+    (355.0, 7.8),
+    (355.0, 8.1),
+    (355.0, 8.4),
+    (355.0, 8.8),
+    (355.0, 9.3),
+    (355.0, 9.9),
+    (355.0, 10.6),
+    (355.0, 12.0),
 ];
 
 /// The grid: solar hours of day 180 at 45 deg N (night once: the sun's azimuth does not
 /// matter there), wind directions, speeds at 20 m (calm air included: the no-wind cycles the
 /// DS plans are compared with) and exponents, then for the companion the calm-only suns of
-/// [`COMPANION_CALM_HOURS`]. Its values lie between the round numbers a test set would use.
+/// [`COMPANION_CALM`]. Its values lie between the round numbers a test set would use.
 fn grid(s: AtlasSettings) -> Vec<Condition> {
     let (hours, dirs, speeds, exps): (&[f64], &[f64], &[f64], &[f64]) = match s {
         AtlasSettings::Paper => (
@@ -121,6 +156,7 @@ fn grid(s: AtlasSettings) -> Vec<Condition> {
                         continue;
                     }
                     out.push(Condition {
+                        day: 180.0,
                         hour,
                         wind_from_deg,
                         v20_mps,
@@ -131,7 +167,8 @@ fn grid(s: AtlasSettings) -> Vec<Condition> {
         }
     }
     if s == AtlasSettings::Companion {
-        out.extend(COMPANION_CALM_HOURS.iter().map(|&hour| Condition {
+        out.extend(COMPANION_CALM.iter().map(|&(day, hour)| Condition {
+            day,
             hour,
             wind_from_deg: 0.0,
             v20_mps: 0.0,
@@ -159,6 +196,12 @@ fn ocp_of(s: AtlasSettings, ac: &aircraft::AircraftFile) -> OcpSettings {
     o
 }
 
+/// Whether a grid condition is searched (rather than taken as the earlier atlas has it):
+/// every calm condition, and with `calm_only` unset every condition the earlier atlas lacks.
+fn is_searched(has_earlier: bool, calm: bool, calm_only: bool) -> bool {
+    calm || (!has_earlier && !calm_only)
+}
+
 fn problem_of(s: AtlasSettings, ac: &aircraft::AircraftFile, c: &Condition) -> CycleProblem {
     let mut wind = WindField::new(WindProfile::PowerLaw {
         v_ref_mps: c.v20_mps,
@@ -169,7 +212,7 @@ fn problem_of(s: AtlasSettings, ac: &aircraft::AircraftFile, c: &Condition) -> C
     problem_with_sun(
         ac.aircraft(),
         wind,
-        &paper_sun(45.0, 180.0, c.hour),
+        &paper_sun(45.0, c.day, c.hour),
         1.0,
         ocp_of(s, ac),
     )
@@ -224,14 +267,15 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
         None => None,
     };
     let this = format!(
-        "dynsoar atlas build --settings {label} --rounds {} --neighbours {}{}{}",
+        "dynsoar atlas build --settings {label} --rounds {} --neighbours {}{}{}{}",
         a.rounds,
         a.neighbours,
         a.limit.map(|n| format!(" --limit {n}")).unwrap_or_default(),
         a.from
             .as_ref()
             .map(|f| format!(" --from {}", f.display()))
-            .unwrap_or_default()
+            .unwrap_or_default(),
+        if a.calm_only { " --calm-only" } else { "" }
     );
     let info = BuildInfo {
         settings: label.into(),
@@ -305,7 +349,7 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
     let todo = earlier
         .iter()
         .zip(&keys)
-        .filter(|(e, k)| e.is_none() || k.is_calm())
+        .filter(|(e, k)| is_searched(e.is_some(), k.is_calm(), a.calm_only))
         .count();
     let pb = super::day::progress(todo as u64, "atlas search");
     let found: Vec<Option<dynsoar::optim::CycleSolution>> =
@@ -317,8 +361,8 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
                 .zip(keys.par_iter())
                 .map(|(((p, c), old), k)| {
                     let calm = k.is_calm();
-                    if let (Some(o), false) = (old, calm) {
-                        return Some(o.clone());
+                    if !is_searched(old.is_some(), calm, a.calm_only) {
+                        return old.clone();
                     }
                     let warm: Vec<&dynsoar::optim::CycleSolution> = old.iter().collect();
                     let r = search_cycle(p, &warm, if calm { &calm_set } else { &set });
@@ -339,8 +383,9 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
                             say(
                                 &pb,
                                 format!(
-                            "{:>6.0} s  hour {:4.1} from {:3.0} deg  V20 {:4.1}  p {:.2}: {}",
+                            "{:>6.0} s  day {:3.0} hour {:4.1} from {:3.0} deg  V20 {:4.1}  p {:.2}: {}",
                             t0.elapsed().as_secs_f64(),
+                            c.day,
                             c.hour,
                             c.wind_from_deg,
                             c.v20_mps,
@@ -374,6 +419,9 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
         let keys = &keys;
         let neighbours: Vec<Vec<(usize, Symmetry)>> = (0..keys.len())
             .map(|i| {
+                if a.calm_only && !keys[i].is_calm() {
+                    return Vec::new();
+                }
                 let mut d: Vec<(f64, usize, Symmetry)> = (0..keys.len())
                     .flat_map(|j| {
                         keys[j]
@@ -419,4 +467,41 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
         t0.elapsed().as_secs_f64()
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::expect_used)]
+    use super::*;
+
+    #[test]
+    fn calm_only_searches_the_calm_conditions_and_keeps_every_other_entry() {
+        // Calm: always searched (from the earlier entry when there is one).
+        assert!(is_searched(true, true, true));
+        assert!(is_searched(false, true, true));
+        assert!(is_searched(true, true, false));
+        // Windy: an earlier entry is kept; a missing one is searched unless calm-only.
+        assert!(!is_searched(true, false, false));
+        assert!(is_searched(false, false, false));
+        assert!(!is_searched(false, false, true));
+        assert!(!is_searched(true, false, true));
+    }
+
+    #[test]
+    fn the_companion_calm_suns_span_three_intensities_and_stay_above_the_horizon() {
+        let ac = aircraft::load_or_default(None).expect("embedded aircraft");
+        let calm: Vec<CycleProblem> = grid(AtlasSettings::Companion)
+            .iter()
+            .filter(|c| c.v20_mps == 0.0 && c.hour != 1.3)
+            .map(|c| problem_of(AtlasSettings::Companion, &ac, c))
+            .collect();
+        assert!(calm.iter().all(|p| p.sun_dir[2] > 0.0));
+        let i1: Vec<f64> = calm.iter().map(|p| p.i1_w).collect();
+        let (lo, hi) = i1
+            .iter()
+            .fold((f64::INFINITY, 0.0f64), |(l, h), &v| (l.min(v), h.max(v)));
+        // Aphelion to near the perihelion: about 7 % apart (eq. 2's eccentricity factor).
+        assert!(hi / lo > 1.06 && hi / lo < 1.08, "{lo} {hi}");
+        assert!(grid(AtlasSettings::Paper).iter().all(|c| c.day == 180.0));
+    }
 }

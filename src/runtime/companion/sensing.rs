@@ -217,14 +217,19 @@ impl Sensing {
         if (t_s - ta).abs() > TRIANGLE_MAX_AGE_S || (t_s - tv).abs() > TRIANGLE_MAX_AGE_S {
             return None;
         }
-        let (w, _alpha) = wind_triangle(&TriangleInput {
+        let Some((w, _alpha)) = wind_triangle(&TriangleInput {
             v_ground_ned_mps: v_ned_mps,
             eas_mps: eas,
             alt_msl_m,
             roll_rad: roll,
             pitch_rad: pitch,
             yaw_rad: yaw,
-        })?;
+        }) else {
+            // A refused sample's interval is not credited to the next one (it would weigh
+            // the samples just after a steep dive several times over).
+            self.last_triangle_s = t_s;
+            return None;
+        };
         if !self.vector.add(t_s, w) {
             return None;
         }
