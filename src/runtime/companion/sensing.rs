@@ -14,7 +14,8 @@ use super::response::{
     pull_out_min_height_m, AttitudeLimits, PullOutStart, Response, ResponseId, ResponseSample,
 };
 use super::wind_estimate::{
-    wind_triangle, SourceSelector, TriangleInput, WindSource, WindVector, WindVectorSettings,
+    wind_triangle, SourceSelector, TriangleInput, TriangleRefusal, WindSource, WindVector,
+    WindVectorSettings,
 };
 use crate::physics::dynamics::Aircraft;
 
@@ -217,18 +218,28 @@ impl Sensing {
         if (t_s - ta).abs() > TRIANGLE_MAX_AGE_S || (t_s - tv).abs() > TRIANGLE_MAX_AGE_S {
             return None;
         }
-        let Some((w, _alpha)) = wind_triangle(&TriangleInput {
+        let w = match wind_triangle(&TriangleInput {
             v_ground_ned_mps: v_ned_mps,
             eas_mps: eas,
             alt_msl_m,
             roll_rad: roll,
             pitch_rad: pitch,
             yaw_rad: yaw,
-        }) else {
-            // A refused sample's interval is not credited to the next one (it would weigh
-            // the samples just after a steep dive several times over).
-            self.last_triangle_s = t_s;
-            return None;
+        }) {
+            Ok((w, _alpha)) => w,
+            Err(why) => {
+                // A refused sample's interval is not credited to the next one (it would
+                // weigh the samples just after a steep dive several times over).
+                self.last_triangle_s = t_s;
+                // An ill-conditioned attitude (the cycle's steep dive) gives no sample but
+                // the triangle still works: the autopilot's WIND does not take over for it.
+                if why == TriangleRefusal::IllConditioned {
+                    if let Some(s) = self.source.on_triangle(t_s) {
+                        self.say_source(s);
+                    }
+                }
+                return None;
+            }
         };
         if !self.vector.add(t_s, w) {
             return None;
@@ -461,6 +472,44 @@ mod tests {
         let ev = s.take_events();
         assert!(ev.iter().any(|e| e.contains("measured GPS-air")), "{ev:?}");
         assert!(ev.iter().any(|e| e.contains("autopilot WIND")), "{ev:?}");
+    }
+
+    #[test]
+    fn a_steep_dive_gives_no_samples_but_keeps_the_triangle_as_the_source() {
+        use super::super::wind_estimate::{air_velocity_ned, alpha_conditioning};
+        let ac = Aircraft::paper();
+        let mut s = Sensing::new(HeightSettings::default(), 0.25);
+        let wind = [0.0, 5.0];
+        let feed = |s: &mut Sensing, t: f64, roll: f64, pitch: f64, alpha: f64| {
+            s.on_attitude(&ac, G_MPS2, t, roll, pitch, 0.0);
+            s.on_airspeed(t, 15.0);
+            let va = air_velocity_ned(15.0, roll, pitch, 0.0, alpha);
+            let f = s.on_position(t, 20.0, 0.0, [va[0] + wind[0], va[1] + wind[1], va[2]]);
+            let _ = s.on_autopilot_wind(t, [0.0, 7.0]);
+            f
+        };
+        let mut t = 0.0;
+        while t < 1.0 {
+            assert!(feed(&mut s, t, 0.0, 0.05, 0.05).is_some());
+            t += 0.04;
+        }
+        // Banked 60 deg, pitched 40 deg down: ill-conditioned for 2 s.
+        let (roll, pitch, alpha) = (1.05, -0.70, 0.15);
+        let va = air_velocity_ned(15.0, roll, pitch, 0.0, alpha);
+        assert!(alpha_conditioning(15.0, roll, pitch, va[2]) < 0.4);
+        while t < 3.0 {
+            assert!(feed(&mut s, t, roll, pitch, alpha).is_none());
+            t += 0.04;
+        }
+        assert_eq!(s.wind_source(), WindSource::Triangle);
+        assert!(!s.take_events().iter().any(|e| e.contains("autopilot WIND")));
+        // The first level sample after it weighs one interval, not the dive's 2 s.
+        let f = feed(&mut s, t, 0.0, 0.05, 0.05).unwrap();
+        assert!(
+            (f.weight - 0.04 * WEIGHT_RATE_HZ).abs() < 1e-6,
+            "{}",
+            f.weight
+        );
     }
 
     #[test]

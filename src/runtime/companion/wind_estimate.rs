@@ -150,11 +150,21 @@ pub struct TriangleInput {
     pub yaw_rad: f64,
 }
 
+/// Why a wind-triangle sample was not formed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TriangleRefusal {
+    /// The inputs are unusable: non-finite, airspeed below 3 m/s, bank beyond 75 deg. The
+    /// triangle is unavailable.
+    Unusable,
+    /// The inputs are fine but the angle of attack is ill-conditioned
+    /// ([`MIN_ALPHA_CONDITIONING`]): this attitude gives no trustworthy sample, the triangle
+    /// itself still works.
+    IllConditioned,
+}
+
 /// The horizontal wind (NED, m/s; the direction the air moves TO) of one sample, and the
-/// angle of attack used; None when the inputs are unusable (non-finite, airspeed below
-/// 3 m/s, bank beyond 75 deg) or the angle of attack is ill-conditioned
-/// ([`MIN_ALPHA_CONDITIONING`]).
-pub fn wind_triangle(i: &TriangleInput) -> Option<([f64; 2], f64)> {
+/// angle of attack used; or why there is none.
+pub fn wind_triangle(i: &TriangleInput) -> Result<([f64; 2], f64), TriangleRefusal> {
     let vals = [
         i.v_ground_ned_mps[0],
         i.v_ground_ned_mps[1],
@@ -165,18 +175,22 @@ pub fn wind_triangle(i: &TriangleInput) -> Option<([f64; 2], f64)> {
         i.yaw_rad,
     ];
     if vals.iter().any(|v| !v.is_finite()) || i.eas_mps < 3.0 || i.roll_rad.abs() > 1.31 {
-        return None;
+        return Err(TriangleRefusal::Unusable);
     }
     let tas = tas_from_eas_mps(i.eas_mps, i.alt_msl_m);
     if alpha_conditioning(tas, i.roll_rad, i.pitch_rad, i.v_ground_ned_mps[2])
         < MIN_ALPHA_CONDITIONING
     {
-        return None;
+        return Err(TriangleRefusal::IllConditioned);
     }
     let alpha = alpha_from_vertical_rad(tas, i.roll_rad, i.pitch_rad, i.v_ground_ned_mps[2]);
     let va = air_velocity_ned(tas, i.roll_rad, i.pitch_rad, i.yaw_rad, alpha);
     let w = [i.v_ground_ned_mps[0] - va[0], i.v_ground_ned_mps[1] - va[1]];
-    (w[0].is_finite() && w[1].is_finite()).then_some((w, alpha))
+    if w[0].is_finite() && w[1].is_finite() {
+        Ok((w, alpha))
+    } else {
+        Err(TriangleRefusal::Unusable)
+    }
 }
 
 /// Settings of the wind-vector filter.
@@ -526,7 +540,7 @@ mod tests {
             pitch_rad: pitch,
             yaw_rad: yaw,
         };
-        assert!(wind_triangle(&inp).is_none());
+        assert_eq!(wind_triangle(&inp), Err(TriangleRefusal::IllConditioned));
         // Level and gently banked flight is well conditioned.
         let (r0, p0, _) = body_attitude(0.0, 0.0, 0.5, 0.08);
         assert!(alpha_conditioning(v, r0, p0, 0.0) > 0.8);
@@ -573,14 +587,14 @@ mod tests {
             pitch_rad: 0.05,
             yaw_rad: 0.0,
         };
-        assert!(wind_triangle(&i).is_some());
+        assert!(wind_triangle(&i).is_ok());
         i.eas_mps = 1.0;
-        assert!(wind_triangle(&i).is_none());
+        assert_eq!(wind_triangle(&i), Err(TriangleRefusal::Unusable));
         i.eas_mps = f64::NAN;
-        assert!(wind_triangle(&i).is_none());
+        assert_eq!(wind_triangle(&i), Err(TriangleRefusal::Unusable));
         i.eas_mps = 15.0;
         i.roll_rad = 1.5;
-        assert!(wind_triangle(&i).is_none());
+        assert_eq!(wind_triangle(&i), Err(TriangleRefusal::Unusable));
     }
 
     #[test]
