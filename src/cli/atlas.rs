@@ -124,6 +124,10 @@ const COMPANION_CALM: [(f64, f64); 27] = [
     (355.0, 12.0),
 ];
 
+/// The grid's night: a solar hour of day 180 with the sun below the horizon (one calm
+/// condition, the sun's direction does not matter).
+const NIGHT_HOUR: f64 = 1.3;
+
 /// The grid: solar hours of day 180 at 45 deg N (night once: the sun's azimuth does not
 /// matter there), wind directions, speeds at 20 m (calm air included: the no-wind cycles the
 /// DS plans are compared with) and exponents, then for the companion the calm-only suns of
@@ -146,8 +150,8 @@ fn grid(s: AtlasSettings) -> Vec<Condition> {
     let mut out = Vec::new();
     // Night first, then the day; within each sun, the speeds in increasing order so that each
     // condition continues from the previous one.
-    for &hour in std::iter::once(&1.3).chain(hours.iter()) {
-        let ds: &[f64] = if hour == 1.3 { &[0.0] } else { dirs };
+    for &hour in std::iter::once(&NIGHT_HOUR).chain(hours.iter()) {
+        let ds: &[f64] = if hour == NIGHT_HOUR { &[0.0] } else { dirs };
         for &wind_from_deg in ds {
             for (ei, &exponent) in exps.iter().enumerate() {
                 for &v20_mps in speeds {
@@ -492,7 +496,7 @@ mod tests {
         let ac = aircraft::load_or_default(None).expect("embedded aircraft");
         let calm: Vec<CycleProblem> = grid(AtlasSettings::Companion)
             .iter()
-            .filter(|c| c.v20_mps == 0.0 && c.hour != 1.3)
+            .filter(|c| c.v20_mps == 0.0 && c.hour != NIGHT_HOUR)
             .map(|c| problem_of(AtlasSettings::Companion, &ac, c))
             .collect();
         assert!(calm.iter().all(|p| p.sun_dir[2] > 0.0));

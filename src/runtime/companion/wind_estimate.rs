@@ -20,7 +20,8 @@
 //!   `V_a(-sin theta cos alpha + cos phi cos theta sin alpha) = v_down`, solved for the root
 //!   nearest `alpha = 0` and limited to `[-0.2, 0.4]` rad. A vertical wind `w_z` biases
 //!   `alpha` by about `w_z / V_a` and the horizontal wind by `w_z sin(phi)`-order terms.
-//!   When the equation is ill-conditioned (steep attitudes) `alpha = 0` is used.
+//!   Where it has no usable root (steep attitudes) [`alpha_from_vertical_rad`] gives 0; the
+//!   triangle refuses the sample (below).
 //! - **Conditioning.** The root's sensitivity is `d alpha / d(v_down / V_a) = 1 / c` with
 //!   `c = sqrt(a^2 + b^2 - (v_down / V_a)^2)` ([`alpha_conditioning`]). In a steep banked
 //!   dive `c` falls to 0.2-0.3, so a 1 % airspeed or a 0.5 deg roll error becomes a
@@ -62,22 +63,32 @@ pub fn tas_from_eas_mps(eas_mps: f64, alt_m: f64) -> f64 {
 /// documentation).
 pub const MIN_ALPHA_CONDITIONING: f64 = 0.4;
 
-/// Conditioning `c = sqrt(a^2 + b^2 - s^2)` of [`alpha_from_vertical_rad`]'s root, with
-/// `a = -sin(theta)`, `b = cos(phi) cos(theta)`, `s = v_down / V_a`: `1 / c` is the root's
-/// sensitivity to `s`. 0 where the solve falls back to `alpha = 0`.
-pub fn alpha_conditioning(tas_mps: f64, roll_rad: f64, pitch_rad: f64, v_down_mps: f64) -> f64 {
+/// The angle-of-attack solve: the root of
+/// `a cos(alpha) + b sin(alpha) = s` nearest zero, limited to `[-0.2, 0.4]`, with
+/// `a = -sin(theta)`, `b = cos(phi) cos(theta)`, `s = v_down / V_a`, and its conditioning
+/// `c = sqrt(a^2 + b^2 - s^2)` (`1 / c` is the root's sensitivity to `s`). None where there
+/// is no usable root: airspeed below 1 m/s, `b < 0.3` (inverted or knife-edge), `|s| > r`.
+fn alpha_solve(tas_mps: f64, roll_rad: f64, pitch_rad: f64, v_down_mps: f64) -> Option<(f64, f64)> {
     if tas_mps < 1.0 {
-        return 0.0;
+        return None;
     }
     let a = -pitch_rad.sin();
     let b = roll_rad.cos() * pitch_rad.cos();
+    let r = a.hypot(b);
     let s = v_down_mps / tas_mps;
-    let c2 = a * a + b * b - s * s;
-    if b < 0.3 || !c2.is_finite() || c2 <= 0.0 {
-        0.0
-    } else {
-        c2.sqrt()
+    if b < 0.3 || r < 1e-6 || s.abs() > r {
+        return None;
     }
+    // a cos x + b sin x = r sin(x + phi0), phi0 = atan2(a, b).
+    let x = (s / r).asin() - a.atan2(b);
+    let c = (r * r - s * s).max(0.0).sqrt();
+    (x.is_finite() && c.is_finite()).then(|| (x.clamp(-0.2, 0.4), c))
+}
+
+/// Conditioning `c` of [`alpha_from_vertical_rad`]'s root (see [`alpha_solve`]); 0 where the
+/// solve falls back to `alpha = 0`.
+pub fn alpha_conditioning(tas_mps: f64, roll_rad: f64, pitch_rad: f64, v_down_mps: f64) -> f64 {
+    alpha_solve(tas_mps, roll_rad, pitch_rad, v_down_mps).map_or(0.0, |(_, c)| c)
 }
 
 /// Angle of attack (rad) such that the air velocity along the body `x-z` plane has the
@@ -90,25 +101,7 @@ pub fn alpha_from_vertical_rad(
     pitch_rad: f64,
     v_down_mps: f64,
 ) -> f64 {
-    if tas_mps < 1.0 {
-        return 0.0;
-    }
-    let a = -pitch_rad.sin();
-    let b = roll_rad.cos() * pitch_rad.cos();
-    let r = a.hypot(b);
-    let s = v_down_mps / tas_mps;
-    // Need b clearly positive (not inverted or knife-edge) and a solvable equation.
-    if b < 0.3 || r < 1e-6 || s.abs() > r {
-        return 0.0;
-    }
-    // a cos x + b sin x = r sin(x + phi0), phi0 = atan2(a, b).
-    let phi0 = a.atan2(b);
-    let x = (s / r).asin() - phi0;
-    if x.is_finite() {
-        x.clamp(-0.2, 0.4)
-    } else {
-        0.0
-    }
+    alpha_solve(tas_mps, roll_rad, pitch_rad, v_down_mps).map_or(0.0, |(x, _)| x)
 }
 
 /// Air velocity in NED, m/s, from true airspeed, attitude (ZYX Euler, body FRD to NED) and
@@ -178,12 +171,10 @@ pub fn wind_triangle(i: &TriangleInput) -> Result<([f64; 2], f64), TriangleRefus
         return Err(TriangleRefusal::Unusable);
     }
     let tas = tas_from_eas_mps(i.eas_mps, i.alt_msl_m);
-    if alpha_conditioning(tas, i.roll_rad, i.pitch_rad, i.v_ground_ned_mps[2])
-        < MIN_ALPHA_CONDITIONING
-    {
-        return Err(TriangleRefusal::IllConditioned);
-    }
-    let alpha = alpha_from_vertical_rad(tas, i.roll_rad, i.pitch_rad, i.v_ground_ned_mps[2]);
+    let alpha = match alpha_solve(tas, i.roll_rad, i.pitch_rad, i.v_ground_ned_mps[2]) {
+        Some((alpha, c)) if c >= MIN_ALPHA_CONDITIONING => alpha,
+        _ => return Err(TriangleRefusal::IllConditioned),
+    };
     let va = air_velocity_ned(tas, i.roll_rad, i.pitch_rad, i.yaw_rad, alpha);
     let w = [i.v_ground_ned_mps[0] - va[0], i.v_ground_ned_mps[1] - va[1]];
     if w[0].is_finite() && w[1].is_finite() {
