@@ -127,6 +127,7 @@ fn companion_cases_are_what_the_planner_solves() {
             soc: 1.0,
             warm: None,
             warm_no_wind: None,
+            full_search: false,
         };
         same_problem(&c.problem(&ac.aircraft(), &comp), &planner::problem(&req));
     }

@@ -260,6 +260,7 @@ pub fn best_known(path: &Path, o: &FlightOptions) -> Result<ScenarioBest> {
         soc: 1.0,
         warm: None,
         warm_no_wind: None,
+        full_search: false,
     };
     let problem = planner::problem(&req);
     let set = SearchSettings::default();

@@ -85,6 +85,7 @@ fn plan() -> Plan {
         soc: 0.8,
         warm: Warm::from_record(record()),
         warm_no_wind: None,
+        full_search: false,
     };
     planner::solve(req)
         .plan
@@ -328,6 +329,7 @@ fn regenerate_warm_cache() {
         soc: 0.8,
         warm: None,
         warm_no_wind: None,
+        full_search: false,
     };
     let out = planner::solve(req);
     let p = out.plan.expect("cold solve converges");

@@ -923,6 +923,7 @@ pub fn bench_latency(a: LatencyArgs) -> anyhow::Result<()> {
             soc: 0.8,
             warm,
             warm_no_wind: None,
+            full_search: false,
         };
         let first = planner::solve(req(8.0, None));
         firsts.push(first.solve_ms);

@@ -531,6 +531,7 @@ fn production_companion(
         soc: 1.0,
         warm: None,
         warm_no_wind: None,
+        full_search: false,
     };
     let out = planner::solve(req);
     (out.plan.map(|p| p.avg_net_power_w), out.no_wind_power_w)

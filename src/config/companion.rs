@@ -241,10 +241,20 @@ pub struct PlannerFile {
     /// its commands; 0 is the paper's problem (bang-bang, chattering). Range 0-1000.
     #[serde(default = "default_control_rate_weight")]
     pub control_rate_weight_w: f64,
+    /// A re-plan runs the full search (the cold multistart, with the flown plan and the atlas
+    /// among its starts) when the last one is this old, s of flight; 0 (the default): only for
+    /// the first plan and to check a re-plan that gains nothing. A full search may switch to
+    /// a cycle of another basin, with a steeper dive than the one being flown. Range 0-86400.
+    #[serde(default = "default_full_search_s")]
+    pub full_search_s: f64,
 }
 
 fn default_control_rate_weight() -> f64 {
     10.0
+}
+
+fn default_full_search_s() -> f64 {
+    0.0
 }
 
 /// `[tracker]` table: feed-forward from the plan plus these feedback gains.
@@ -467,6 +477,13 @@ impl CompanionFile {
         )?;
         c.range("planner.replan_soc", p.replan_soc, 0.001, 1.0, "")?;
         c.range("planner.min_interval_s", p.min_interval_s, 0.0, 600.0, " s")?;
+        c.range(
+            "planner.full_search_s",
+            p.full_search_s,
+            0.0,
+            86_400.0,
+            " s",
+        )?;
         c.range(
             "planner.control_rate_weight_w",
             p.control_rate_weight_w,

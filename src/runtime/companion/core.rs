@@ -49,6 +49,13 @@ struct PlannerState {
     held_loiter: Option<LoiterPower>,
     /// The floor margin the running solve was requested with, m.
     pending_margin_m: Option<f64>,
+    /// The running solve is a full search ([`policy::full_search_due`]).
+    pending_full: bool,
+    /// Flight time of the last full search's request, s.
+    last_full_flight_s: Option<f64>,
+    /// A warm re-plan judged that DS gains nothing: the next request is a full search that
+    /// checks it ([`policy::recheck_no_gain`]).
+    recheck: bool,
 }
 
 /// The companion's synchronous core.
@@ -1259,12 +1266,24 @@ impl Companion {
         self.planner.pending_margin_m = Some(margin);
         let with_no_wind = self.planner.no_wind_w.is_none()
             || policy::sun_moved(self.planner.no_wind_i1, i1, self.params.get(Param::RpSun));
+        let p = &self.opts.config.planner;
+        let full = policy::full_search_due(
+            self.planner.warm.is_some(),
+            self.planner.recheck,
+            self.planner.last_full_flight_s,
+            t,
+            p.full_search_s,
+        );
+        self.planner.pending_full = full;
+        self.planner.recheck = false;
+        if full {
+            self.planner.last_full_flight_s = Some(t);
+        }
         self.planner.busy = true;
         self.planner.last_start_flight_s = Some(t);
         self.planner.cycles_at_plan = self.cycles;
-        tracing::info!("re-plan: {why}");
+        tracing::info!("re-plan: {why}{}", if full { " (full search)" } else { "" });
         let env = &self.opts.config.envelope;
-        let p = &self.opts.config.planner;
         Some(PlanRequest {
             aircraft: self.envelope.aircraft_for_planner(&self.opts.aircraft),
             wind: w.field(),
@@ -1281,6 +1300,7 @@ impl Companion {
             soc: self.v.soc,
             warm: self.planner.warm.clone(),
             warm_no_wind: self.planner.warm_no_wind.clone(),
+            full_search: full,
         })
     }
 
@@ -1372,6 +1392,33 @@ impl Companion {
                         self.status(
                             apm::MavSeverity::MAV_SEVERITY_INFO,
                             &format!("re-plan {new_w:.1}W < flown {current_w:.1}W here: kept"),
+                        );
+                        return;
+                    }
+                    PlanDecision::NoGain { gain_w, .. }
+                        if policy::recheck_no_gain(
+                            self.planner.pending_full,
+                            self.planner.last_full_flight_s,
+                            t,
+                        ) =>
+                    {
+                        // A warm re-plan follows its start's basin, which moved conditions can
+                        // make a poor one: a full search checks the verdict before the
+                        // companion acts on it (the plan held, if any, is kept meanwhile).
+                        self.planner.warm = out.warm;
+                        self.planner.recheck = true;
+                        self.force_replan = true;
+                        self.status(
+                            apm::MavSeverity::MAV_SEVERITY_INFO,
+                            &format!(
+                                "re-plan gains {} W over {}: full search",
+                                fig(gain_w),
+                                if loiter_w.is_some() {
+                                    "loiter"
+                                } else {
+                                    "no wind"
+                                }
+                            ),
                         );
                         return;
                     }

@@ -45,6 +45,9 @@ pub struct PlanRequest {
     pub warm: Option<Warm>,
     /// Warm start of the no-wind comparison.
     pub warm_no_wind: Option<Warm>,
+    /// With a warm start: run the full search anyway (the cold multistart, with the warm
+    /// start and the atlas among its starts) instead of a fast re-plan from the warm start.
+    pub full_search: bool,
 }
 
 /// What the worker hands back.
@@ -257,8 +260,10 @@ pub fn solve(req: PlanRequest) -> PlanOutcome {
 ///
 /// A re-plan (a warm start given) starts from the plan being flown AND from the atlas entry
 /// nearest to the new conditions, in parallel, and keeps the better; when neither converges,
-/// the cold multistart follows within the same deadline. A first plan runs the cold
-/// multistart with the atlas's nearest entries among its starts. An atlas that does not
+/// the cold multistart follows within the same deadline. A first plan, and a re-plan with
+/// [`PlanRequest::full_search`], runs the cold multistart with the atlas's nearest entries
+/// (and the warm start, when there is one) among its starts: warm starts follow their own
+/// basin, which a change of conditions can turn into a poor one. An atlas that does not
 /// serve the problem (another aircraft or `M`) contributes nothing. When the no-wind
 /// comparison ends above the DS plan, the DS problem is solved once more from the no-wind
 /// cycle ([`from_no_wind`]) and the better plan kept.
@@ -271,7 +276,16 @@ pub fn solve_with_atlas(req: PlanRequest, atlas: Option<&Atlas>) -> PlanOutcome 
         ..SqpSettings::default()
     };
     let near = |k: usize| atlas.map(|a| a.nearest(&prob, k)).unwrap_or_default();
+    let cold = StartStrategy::cold(prob.ocp.nodes);
     let res = match req.warm.as_ref() {
+        Some(w) if req.full_search => {
+            let mut seeds = vec![Seed {
+                label: "flown plan".into(),
+                cycle: w.0.clone(),
+            }];
+            seeds.extend(near(2));
+            solve_with_starts(&prob, &sqp, &cold, &seeds)
+        }
         Some(w) => {
             let mut seeds = vec![Seed {
                 label: "flown plan".into(),
@@ -280,12 +294,12 @@ pub fn solve_with_atlas(req: PlanRequest, atlas: Option<&Atlas>) -> PlanOutcome 
             seeds.extend(near(1));
             let r = solve_with_starts(&prob, &sqp, &StartStrategy::seeds_only(), &seeds);
             if !matches!(&r, Ok(s) if s.converged) && Instant::now() < req.deadline {
-                solve_with_starts(&prob, &sqp, &StartStrategy::cold(prob.ocp.nodes), &near(2))
+                solve_with_starts(&prob, &sqp, &cold, &near(2))
             } else {
                 r
             }
         }
-        None => solve_with_starts(&prob, &sqp, &StartStrategy::cold(prob.ocp.nodes), &near(2)),
+        None => solve_with_starts(&prob, &sqp, &cold, &near(2)),
     };
     let mut message = String::new();
     let (mut plan, mut warm_out) = match res {
@@ -366,6 +380,7 @@ mod tests {
             soc: 0.8,
             warm: None,
             warm_no_wind: None,
+            full_search: false,
         }
     }
 
@@ -422,6 +437,45 @@ mod tests {
             ));
         assert!(wrong.nearest(&p, 3).is_empty());
         std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn a_full_search_re_plan_runs_the_circles_beside_the_warm_start_and_is_not_worse() {
+        let mut first = request(60.0);
+        first.with_no_wind = false;
+        let out = solve(first);
+        let warm = out.warm.expect("the first plan converged");
+        let mut fast = request(60.0);
+        fast.with_no_wind = false;
+        fast.warm = Some(warm.clone());
+        let fast = solve(fast).warm.expect("the warm re-plan converged");
+        let mut full = request(60.0);
+        full.with_no_wind = false;
+        full.warm = Some(warm);
+        full.full_search = true;
+        let full = solve(full).warm.expect("the full search converged");
+        let labels = |w: &Warm| {
+            w.0.starts
+                .iter()
+                .map(|s| s.label.clone())
+                .collect::<Vec<_>>()
+        };
+        // The fast re-plan starts from the flown plan and the atlas only; the full search
+        // also from the circles of the cold multistart.
+        assert!(
+            labels(&fast).iter().all(|l| !l.ends_with("refined")),
+            "{:?}",
+            labels(&fast)
+        );
+        let fl = labels(&full);
+        assert!(fl.iter().any(|l| l == "flown plan"), "{fl:?}");
+        assert!(fl.iter().any(|l| l.ends_with("refined")), "{fl:?}");
+        assert!(
+            full.0.avg_net_power_w >= fast.0.avg_net_power_w - 0.05,
+            "{} {}",
+            full.0.avg_net_power_w,
+            fast.0.avg_net_power_w
+        );
     }
 
     #[test]

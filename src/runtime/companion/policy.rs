@@ -166,6 +166,40 @@ pub fn replan_reason(
     None
 }
 
+/// Shortest flight time between two full searches that re-check a warm re-plan's "gains
+/// nothing", s: in lasting calm or adverse conditions the full search runs at most this often.
+pub const FULL_RECHECK_MIN_S: f64 = 30.0;
+
+/// `age_s >= min_s`, and true when either is NaN (an unknown age never suppresses a search).
+fn at_least(age_s: f64, min_s: f64) -> bool {
+    age_s.partial_cmp(&min_s) != Some(std::cmp::Ordering::Less)
+}
+
+/// Whether a plan request runs the full search (the cold multistart, with the warm start and
+/// the atlas among its starts) rather than a fast re-plan from the warm start: always without
+/// a warm start; when a warm re-plan judged that dynamic soaring gains nothing
+/// (`recheck`, [`recheck_no_gain`]); and when the last full search is `every_s` of flight
+/// old (`every_s` 0: never for its age). `t_s` and `last_full_s` are flight time, s.
+pub fn full_search_due(
+    has_warm: bool,
+    recheck: bool,
+    last_full_s: Option<f64>,
+    t_s: f64,
+    every_s: f64,
+) -> bool {
+    !has_warm
+        || recheck
+        || (every_s > 0.0 && last_full_s.is_none_or(|l| at_least(t_s - l, every_s)))
+}
+
+/// Whether a "gains nothing" verdict on a solve is checked by a full search before the
+/// companion acts on it: the solve was a warm re-plan (`was_full` false), whose start can
+/// lead into a poor basin when the conditions move (an identified profile, a changed wind),
+/// and no full search ran in the last [`FULL_RECHECK_MIN_S`] of flight.
+pub fn recheck_no_gain(was_full: bool, last_full_s: Option<f64>, t_s: f64) -> bool {
+    !was_full && last_full_s.is_none_or(|l| at_least(t_s - l, FULL_RECHECK_MIN_S))
+}
+
 /// Gain hysteresis, W: a plan that is held (ready or flown) is dropped only when its gain
 /// falls this far below `DS_GAINMIN`; a companion without a plan needs the full `DS_GAINMIN`.
 pub const GAIN_HYSTERESIS_W: f64 = 1.0;
@@ -281,6 +315,35 @@ mod tests {
             power_w,
             baseline_w: Some(baseline_w),
         }
+    }
+
+    #[test]
+    fn a_warm_re_plans_no_gain_is_checked_by_a_full_search_at_most_every_30_s() {
+        // A warm re-plan that gains nothing, long after the first plan's full search.
+        assert!(recheck_no_gain(false, Some(10.0), 100.0));
+        // The verdict of a full search stands.
+        assert!(!recheck_no_gain(true, Some(100.0), 100.0));
+        // A full search ran just now: the warm verdict stands until 30 s later.
+        assert!(!recheck_no_gain(false, Some(90.0), 100.0));
+        assert!(recheck_no_gain(
+            false,
+            Some(90.0),
+            90.0 + FULL_RECHECK_MIN_S
+        ));
+        assert!(recheck_no_gain(false, None, 5.0));
+        // A NaN clock never suppresses the check.
+        assert!(recheck_no_gain(false, Some(f64::NAN), 100.0));
+    }
+
+    #[test]
+    fn the_full_search_runs_without_a_warm_start_on_a_recheck_and_when_it_is_old() {
+        assert!(full_search_due(false, false, Some(99.0), 100.0, 300.0));
+        assert!(full_search_due(true, true, Some(99.0), 100.0, 300.0));
+        assert!(!full_search_due(true, false, Some(99.0), 100.0, 300.0));
+        assert!(full_search_due(true, false, Some(99.0), 399.0, 300.0));
+        // 0: never for its age.
+        assert!(!full_search_due(true, false, Some(0.0), 1e6, 0.0));
+        assert!(full_search_due(true, false, None, 5.0, 300.0));
     }
 
     #[test]

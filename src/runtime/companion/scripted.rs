@@ -327,6 +327,33 @@ impl Script {
         self.drain();
     }
 
+    /// Hand the core a finished solve that also carries its cycle as the next warm start
+    /// (as the planner's outcomes do), so that the core's next request is a warm re-plan.
+    pub fn plan_with_warm(&mut self, p: Plan) {
+        let nw = p.no_wind_power_w;
+        let warm = super::planner::Warm::from_record(super::planner::WarmRecord {
+            tf_s: p.tf_s,
+            t_s: p.t_s.clone(),
+            states: p.states.clone(),
+            controls: p.controls.clone(),
+            turn_sign: p.turn_sign,
+            multipliers: Default::default(),
+            avg_net_power_w: p.avg_net_power_w,
+        });
+        assert!(warm.is_some(), "a circle plan is a consistent warm start");
+        let out = PlanOutcome {
+            plan: Some(p),
+            no_wind_power_w: nw,
+            message: String::new(),
+            solve_ms: 1.0,
+            warm,
+            warm_no_wind: None,
+        };
+        let now = self.now();
+        self.core.on_plan(out, now);
+        self.drain();
+    }
+
     /// Link up in GUIDED, a gaining plan, state at the join point: engaged.
     pub fn engaged() -> Script {
         let mut s = Script::new();
@@ -564,6 +591,58 @@ fn a_plan_that_gains_nothing_disengages_and_stays_off() {
         s.core.describe().starts_with("no gain: "),
         "{}",
         s.core.describe()
+    );
+}
+
+#[test]
+fn a_warm_re_plan_that_gains_nothing_is_checked_by_a_full_search_before_disengaging() {
+    let mut s = Script::engaged();
+    assert!(s
+        .requests
+        .first()
+        .is_some_and(|r| r.full_search || r.warm.is_none()));
+    // A gaining re-plan that leaves its cycle as the next warm start.
+    s.plan_with_warm(circle_plan(5.0));
+    assert!(s.core.engaged());
+    // Past the 30 s after the first plan's full search, the next re-plan (here for a
+    // setting) starts warm.
+    s.fly(30.0);
+    assert!(s.core.engaged(), "{:?}", s.core.engagement());
+    if !s.requests.is_empty() {
+        // A re-plan asked for meanwhile: answered, so the planner is free again.
+        s.plan_with_warm(circle_plan(5.0));
+    }
+    s.requests.clear();
+    s.param_set("DS_RP_VR", 0.5);
+    s.fly(6.0);
+    let warm_req = s.requests.last().expect("a re-plan was requested");
+    assert!(warm_req.warm.is_some() && !warm_req.full_search);
+    // It gains nothing: the companion stays engaged and asks for a full search.
+    s.clear();
+    s.requests.clear();
+    s.plan_with_warm(circle_plan(-1.0));
+    assert!(s.core.engaged(), "{:?}", s.core.engagement());
+    assert!(
+        s.texts().iter().any(|t| t.ends_with("full search")),
+        "{:?}",
+        s.texts()
+    );
+    s.fly(6.0);
+    let full_req = s.requests.last().expect("the full search was requested");
+    assert!(full_req.full_search && full_req.warm.is_some());
+    // The full search confirms it: now the companion disengages and stays off.
+    s.plan_with_warm(circle_plan(-1.0));
+    assert!(recovering(&s));
+    assert!(s.texts().iter().any(|t| t == "DS off: DS gains nothing"));
+    // The warm re-plans that follow do not ask again at once (at most every 30 s).
+    s.requests.clear();
+    s.fly(6.0);
+    s.plan_with_warm(circle_plan(-1.0));
+    s.fly(6.0);
+    assert!(
+        s.requests.iter().all(|r| !r.full_search),
+        "{:?}",
+        s.requests.len()
     );
 }
 
