@@ -210,6 +210,10 @@ struct BenchArgs {
     /// conditions and the autopilot's loiter it must beat (tens of seconds per scenario).
     #[arg(long)]
     best_known: bool,
+    /// `bench scenarios`: the companion's settings file (default: the shipped
+    /// params/companion/default.toml).
+    #[arg(long)]
+    companion_config: Option<PathBuf>,
 }
 
 fn main() {
@@ -508,6 +512,7 @@ fn bench_scenarios(b: &BenchArgs) -> Result<()> {
         duration_s: b.seconds.unwrap_or(420.0),
         speedup: b.speedup,
         tlog_dir: b.tlog_dir.clone(),
+        companion_config: b.companion_config.clone(),
         ..runner::FlightOptions::default()
     };
     let mut reports = Vec::new();

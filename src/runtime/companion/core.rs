@@ -917,7 +917,8 @@ impl Companion {
             self.disengage("no state or plan", t);
             return;
         };
-        let from = self.wind.estimate().from_rad;
+        let w = self.wind.estimate();
+        let from = tracker::frame_from_rad(w.from_rad, w.v_ref_mps, plan.wind.from_rad);
         let dt = (t - tr.last_phase_flight_s).clamp(0.0, 1.0);
         let predicted = tr.phase_s.map(|p| p + dt);
         let slew = self.opts.config.tracker.phase_slew;
@@ -1604,7 +1605,8 @@ impl Companion {
             self.eng = Engagement::Standby(Wait::Wind(why));
             return;
         }
-        let from = self.wind.estimate().from_rad;
+        let w = self.wind.estimate();
+        let from = tracker::frame_from_rad(w.from_rad, w.v_ref_mps, plan.wind.from_rad);
         let Some(ph) = tracker::join_phase(plan, &m, from, None) else {
             self.eng = Engagement::Standby(Wait::Join("heading outside the plan".into()));
             return;

@@ -136,6 +136,23 @@ pub struct Setpoint {
     pub v_plan_mps: f64,
 }
 
+/// Wind speed at the reference height below which the estimated wind direction is noise, m/s
+/// (the autopilot's and the triangle's direction of a near-calm wind wanders).
+pub const CALM_FRAME_MPS: f64 = 1.0;
+
+/// The wind FROM direction the plan is flown in (its wind-aligned frame mapped to the
+/// ground), rad: the current estimate's, so that the cycle turns with the wind; in air calmer
+/// than [`CALM_FRAME_MPS`] the direction the plan was solved in (`plan_from_rad`), since a
+/// wandering direction would turn the cycle against the sun it was solved for (a calm
+/// cycle's gain is the sun on its banked wing).
+pub fn frame_from_rad(estimate_from_rad: f64, estimate_v_ref_mps: f64, plan_from_rad: f64) -> f64 {
+    if estimate_v_ref_mps < CALM_FRAME_MPS && plan_from_rad.is_finite() {
+        plan_from_rad
+    } else {
+        estimate_from_rad
+    }
+}
+
 /// Phase of the cycle for a measured true yaw and a wind FROM direction.
 pub fn phase(plan: &Plan, yaw_rad: f64, wind_from_rad: f64, near_t_s: Option<f64>) -> Option<f64> {
     let psi = true_heading_to_paper_rad(yaw_rad, wind_from_rad);
@@ -408,6 +425,26 @@ mod tests {
     use crate::physics::dynamics::FlightModel;
     use crate::physics::frames::paper_heading_to_true_rad;
     use crate::physics::wind::{WindField, WindProfile};
+
+    #[test]
+    fn in_calm_air_the_plan_keeps_the_frame_it_was_solved_in() {
+        // A wind worth the name turns the cycle with it.
+        assert_eq!(frame_from_rad(1.2, 6.0, 0.3), 1.2);
+        assert_eq!(frame_from_rad(1.2, CALM_FRAME_MPS, 0.3), 1.2);
+        // A near-calm direction is noise: the plan's own frame (and its sun) stays.
+        assert_eq!(frame_from_rad(1.2, 0.2, 0.3), 0.3);
+        // A plan without a finite frame falls back to the estimate.
+        assert_eq!(frame_from_rad(1.2, 0.2, f64::NAN), 1.2);
+        // The same heading maps to different phases of the plan in the two frames.
+        let model = FlightModel::new(Aircraft::paper(), WindField::new(WindProfile::PAPER));
+        let plan = super::super::plan::steady_circle(&model, 12.0, 20.0, 0.4, 40);
+        let a = phase(&plan, 0.5, frame_from_rad(2.0, 0.2, 0.0), None);
+        let b = phase(&plan, 0.5, 2.0, None);
+        assert!(
+            a.zip(b).is_some_and(|(a, b)| (a - b).abs() > 0.5),
+            "{a:?} {b:?}"
+        );
+    }
 
     fn gains() -> Gains {
         Gains {
