@@ -1349,6 +1349,22 @@ impl Companion {
         }
         match out.plan {
             Some(mut p) if p.is_valid() => {
+                if p.wind.profile.v_ref_mps() < tracker::CALM_FRAME_MPS {
+                    // A calm cycle is the same at any height: flown where the plan held is
+                    // (else where the aircraft loitered, else where it is).
+                    let h = self
+                        .plan
+                        .as_ref()
+                        .map(|q| q.mean_height_m())
+                        .or(self.loiter_seen.map(|l| l.0))
+                        .or(self.v.h_m);
+                    if let Some(h) = h {
+                        let clearance = self.params.get(Param::HMin)
+                            + self.planner.pending_margin_m.unwrap_or(0.0)
+                            + self.opts.config.envelope.plan_clearance_m;
+                        p = p.moved_to_height(h, clearance, 0.5 * self.opts.aircraft.wing_span_m);
+                    }
+                }
                 self.planner.no_wind_i1 = p.i1_w;
                 if p.no_wind_power_w.is_none() {
                     p.no_wind_power_w = self.planner.no_wind_w;

@@ -58,6 +58,31 @@ impl Plan {
             .fold(f64::NEG_INFINITY, f64::max)
     }
 
+    /// Mean height over the nodes, m.
+    pub fn mean_height_m(&self) -> f64 {
+        self.states.iter().map(|s| s.h_m).sum::<f64>() / self.states.len().max(1) as f64
+    }
+
+    /// The same cycle moved vertically so that its mean height is `h_mean_m`, but never so low
+    /// that a node's height is below `clearance_m + half_span_m` (eq. 36's wingtip clearance
+    /// at any bank). Only for calm air, where a cycle is the same at every height (no wind
+    /// gradient, one air density): the optimiser leaves a calm cycle's height wherever its
+    /// start was, which can be 150 m from the height flown.
+    pub fn moved_to_height(&self, h_mean_m: f64, clearance_m: f64, half_span_m: f64) -> Plan {
+        let mut p = self.clone();
+        if !(h_mean_m.is_finite() && clearance_m.is_finite() && half_span_m.is_finite()) {
+            return p;
+        }
+        let lowest = clearance_m + half_span_m;
+        let dh = (h_mean_m - self.mean_height_m()).max(lowest - self.min_height_m());
+        if dh.is_finite() {
+            for s in &mut p.states {
+                s.h_m += dh;
+            }
+        }
+        p
+    }
+
     /// Gain of dynamic soaring: average net power over the no-wind plan's, W.
     pub fn gain_w(&self) -> Option<f64> {
         self.no_wind_power_w.map(|p| self.avg_net_power_w - p)
@@ -230,6 +255,32 @@ mod tests {
     fn circle() -> Plan {
         let model = FlightModel::new(Aircraft::paper(), WindField::new(WindProfile::PAPER));
         steady_circle(&model, 12.0, 20.0, 0.4, 40)
+    }
+
+    #[test]
+    fn a_calm_cycle_moves_to_the_height_flown_but_never_below_its_clearance() {
+        let mut high = circle();
+        for s in &mut high.states {
+            s.h_m += 168.0;
+        }
+        let moved = high.moved_to_height(40.0, 2.5, 2.16);
+        assert!((moved.mean_height_m() - 40.0).abs() < 1e-9);
+        // Only the heights change: the same cycle otherwise.
+        for (a, b) in moved.states.iter().zip(&high.states) {
+            assert!((a.h_m - b.h_m + 148.0).abs() < 1e-9, "{} {}", a.h_m, b.h_m);
+            assert_eq!((a.v_mps, a.psi_rad, a.x_m), (b.v_mps, b.psi_rad, b.x_m));
+        }
+        assert_eq!(moved.avg_net_power_w, high.avg_net_power_w);
+        // Asked to go lower than the clearance allows: it stops there.
+        let low = high.moved_to_height(1.0, 2.5, 2.16);
+        assert!(
+            (low.min_height_m() - 4.66).abs() < 1e-9,
+            "{}",
+            low.min_height_m()
+        );
+        // A non-finite reference leaves it as it is.
+        let same = high.moved_to_height(f64::NAN, 2.5, 2.16);
+        assert_eq!(same.mean_height_m(), high.mean_height_m());
     }
 
     #[test]
