@@ -917,8 +917,7 @@ impl Companion {
             self.disengage("no state or plan", t);
             return;
         };
-        let w = self.wind.estimate();
-        let from = tracker::frame_from_rad(w.from_rad, w.v_ref_mps, plan.wind.from_rad);
+        let from = self.plan_frame_rad(plan);
         let dt = (t - tr.last_phase_flight_s).clamp(0.0, 1.0);
         let predicted = tr.phase_s.map(|p| p + dt);
         let slew = self.opts.config.tracker.phase_slew;
@@ -1155,6 +1154,12 @@ impl Companion {
             let m = output::named_value(self.seq_boot_ms, n, v);
             self.outbox.push(m);
         }
+    }
+
+    /// The wind FROM direction `plan` is flown in ([`tracker::frame_from_rad`]).
+    fn plan_frame_rad(&self, plan: &Plan) -> f64 {
+        let w = self.wind.estimate();
+        tracker::frame_from_rad(w.from_rad, w.v_ref_mps, plan.wind.from_rad)
     }
 
     fn wind_ok(&self) -> Result<(), String> {
@@ -1427,15 +1432,7 @@ impl Companion {
                         self.force_replan = true;
                         self.status(
                             apm::MavSeverity::MAV_SEVERITY_INFO,
-                            &format!(
-                                "re-plan gains {} W over {}: full search",
-                                fig(gain_w),
-                                if loiter_w.is_some() {
-                                    "loiter"
-                                } else {
-                                    "no wind"
-                                }
-                            ),
+                            &format!("re-plan gains {} W: full search", fig(gain_w)),
                         );
                         return;
                     }
@@ -1621,8 +1618,7 @@ impl Companion {
             self.eng = Engagement::Standby(Wait::Wind(why));
             return;
         }
-        let w = self.wind.estimate();
-        let from = tracker::frame_from_rad(w.from_rad, w.v_ref_mps, plan.wind.from_rad);
+        let from = self.plan_frame_rad(plan);
         let Some(ph) = tracker::join_phase(plan, &m, from, None) else {
             self.eng = Engagement::Standby(Wait::Join("heading outside the plan".into()));
             return;

@@ -277,20 +277,18 @@ pub fn solve_with_atlas(req: PlanRequest, atlas: Option<&Atlas>) -> PlanOutcome 
     };
     let near = |k: usize| atlas.map(|a| a.nearest(&prob, k)).unwrap_or_default();
     let cold = StartStrategy::cold(prob.ocp.nodes);
+    let flown = |w: &Warm| Seed {
+        label: "flown plan".into(),
+        cycle: w.0.clone(),
+    };
     let res = match req.warm.as_ref() {
         Some(w) if req.full_search => {
-            let mut seeds = vec![Seed {
-                label: "flown plan".into(),
-                cycle: w.0.clone(),
-            }];
+            let mut seeds = vec![flown(w)];
             seeds.extend(near(2));
             solve_with_starts(&prob, &sqp, &cold, &seeds)
         }
         Some(w) => {
-            let mut seeds = vec![Seed {
-                label: "flown plan".into(),
-                cycle: w.0.clone(),
-            }];
+            let mut seeds = vec![flown(w)];
             seeds.extend(near(1));
             let r = solve_with_starts(&prob, &sqp, &StartStrategy::seeds_only(), &seeds);
             if !matches!(&r, Ok(s) if s.converged) && Instant::now() < req.deadline {

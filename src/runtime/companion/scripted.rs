@@ -313,24 +313,12 @@ impl Script {
 
     /// Hand the core a finished solve.
     pub fn plan(&mut self, p: Plan) {
-        let nw = p.no_wind_power_w;
-        let out = PlanOutcome {
-            plan: Some(p),
-            no_wind_power_w: nw,
-            message: String::new(),
-            solve_ms: 1.0,
-            warm: None,
-            warm_no_wind: None,
-        };
-        let now = self.now();
-        self.core.on_plan(out, now);
-        self.drain();
+        self.hand(p, None);
     }
 
     /// Hand the core a finished solve that also carries its cycle as the next warm start
     /// (as the planner's outcomes do), so that the core's next request is a warm re-plan.
     pub fn plan_with_warm(&mut self, p: Plan) {
-        let nw = p.no_wind_power_w;
         let warm = super::planner::Warm::from_record(super::planner::WarmRecord {
             tf_s: p.tf_s,
             t_s: p.t_s.clone(),
@@ -341,6 +329,11 @@ impl Script {
             avg_net_power_w: p.avg_net_power_w,
         });
         assert!(warm.is_some(), "a circle plan is a consistent warm start");
+        self.hand(p, warm);
+    }
+
+    fn hand(&mut self, p: Plan, warm: Option<super::planner::Warm>) {
+        let nw = p.no_wind_power_w;
         let out = PlanOutcome {
             plan: Some(p),
             no_wind_power_w: nw,
