@@ -24,6 +24,7 @@ pub mod link;
 pub mod plant;
 pub mod runner;
 pub mod sensors;
+pub mod soak;
 pub mod vehicle;
 
 use anyhow::{anyhow, Context, Result};

@@ -188,7 +188,8 @@ impl History {
 #[derive(Args, Debug, Clone)]
 struct BenchArgs {
     /// `scenarios`: fly scenarios with the companion (default: every params/sitl file) and
-    /// print the markdown table; nothing: the real-time factor.
+    /// print the markdown table; `soak`: one long flight with the companion in lock-step
+    /// (default 72 h of the dusk scenario); nothing: the real-time factor.
     what: Option<String>,
     /// Scenario file (repeatable for `bench scenarios`).
     #[arg(long)]
@@ -210,10 +211,29 @@ struct BenchArgs {
     /// conditions and the autopilot's loiter it must beat (tens of seconds per scenario).
     #[arg(long)]
     best_known: bool,
-    /// `bench scenarios`: the companion's settings file (default: the shipped
+    /// `bench scenarios`, `bench soak`: the companion's settings file (default: the shipped
     /// params/companion/default.toml).
     #[arg(long)]
     companion_config: Option<PathBuf>,
+    /// `bench soak`: hours of flight.
+    #[arg(long, default_value_t = 72.0)]
+    hours: f64,
+    /// `bench soak`: tlog rotation, MiB per file.
+    #[arg(long, default_value_t = 4.0)]
+    tlog_max_mb: f64,
+    /// `bench soak`: tlog rotation, files kept.
+    #[arg(long, default_value_t = 5)]
+    tlog_keep: u32,
+    /// `bench soak`: flight seconds of plan latency per wall second of solving (1: a plan
+    /// arrives as late as on this machine in real time; 4: on a board four times slower).
+    #[arg(long, default_value_t = 1.0)]
+    latency_scale: f64,
+    /// `bench soak`: print a progress line every this many wall seconds.
+    #[arg(long, default_value_t = 60.0)]
+    report_every_s: f64,
+    /// `bench soak`: write the samples (flight time, RSS, SOC, height, cycles) as JSON lines.
+    #[arg(long)]
+    samples: Option<PathBuf>,
 }
 
 fn main() {
@@ -222,7 +242,8 @@ fn main() {
         Some(Cmd::Bench(b)) => match b.what.as_deref() {
             None => bench(&b),
             Some("scenarios") => bench_scenarios(&b),
-            Some(w) => Err(anyhow!("unknown bench `{w}` (scenarios, or nothing)")),
+            Some("soak") => bench_soak(&b),
+            Some(w) => Err(anyhow!("unknown bench `{w}` (scenarios, soak, or nothing)")),
         },
         None => run(&cli.run),
     };
@@ -542,5 +563,94 @@ fn bench_scenarios(b: &BenchArgs) -> Result<()> {
     if let Some(m) = &b.markdown {
         std::fs::write(m, &table).with_context(|| format!("writing {}", m.display()))?;
     }
+    Ok(())
+}
+
+fn bench_soak(b: &BenchArgs) -> Result<()> {
+    if !(b.hours > 0.0 && b.hours.is_finite()) {
+        return Err(anyhow!("--hours must be a positive number of hours"));
+    }
+    let scenario = b
+        .scenario
+        .first()
+        .cloned()
+        .unwrap_or_else(|| PathBuf::from("params/sitl/paper_dusk.toml"));
+    let dir = b.tlog_dir.clone().unwrap_or_else(|| {
+        std::env::temp_dir().join(format!("dynsoar-soak-{}", std::process::id()))
+    });
+    let o = dynsoar_sitl::soak::SoakOptions {
+        flight_s: b.hours * 3600.0,
+        tlog_dir: dir.clone(),
+        tlog: dynsoar::config::companion::TlogFile {
+            max_file_mb: b.tlog_max_mb,
+            keep_files: b.tlog_keep,
+        },
+        companion_config: b.companion_config.clone(),
+        latency_scale: b.latency_scale,
+        sample_s: 600.0,
+        report_every_s: Some(b.report_every_s),
+    };
+    eprintln!(
+        "dynsoar-sitl bench soak: {} for {} h in lock-step, tlogs in {} ({} MiB x {} files)",
+        scenario.display(),
+        b.hours,
+        dir.display(),
+        b.tlog_max_mb,
+        b.tlog_keep
+    );
+    let r = dynsoar_sitl::soak::fly(&scenario, &o)?;
+    if let Some(p) = &b.samples {
+        let mut out = String::new();
+        for s in &r.samples {
+            out.push_str(&serde_json::to_string(s)?);
+            out.push('\n');
+        }
+        std::fs::write(p, out).with_context(|| format!("writing {}", p.display()))?;
+    }
+    let s = &r.summary;
+    println!(
+        "flown {:.2} h in {:.0} s wall ({:.0}x); engaged {:.2} h; {} cycles; {} plans ({} solves, {:.0} s solving, longest {:.2} s); {} recoveries",
+        r.flight_s / 3600.0,
+        r.wall_s,
+        r.flight_s / r.wall_s.max(1e-9),
+        s.engaged_s / 3600.0,
+        s.cycles,
+        s.plans,
+        r.solves.solves,
+        r.solves.wall_s,
+        r.solves.max_wall_s,
+        s.recoveries
+    );
+    println!(
+        "energy per cycle: planned {}, measured {}",
+        s.plan_e_cycle_j.map_or("-".into(), |e| format!("{e:.0} J")),
+        s.measured_e_cycle_j
+            .map_or("-".into(), |e| format!("{e:.0} J"))
+    );
+    println!(
+        "lowest true height {:.2} m; while steering {}; floor DS_HMIN {:.1} m; ground contact {}",
+        r.min_h_m,
+        r.min_h_engaged_m
+            .map_or("-".into(), |h| format!("{h:.2} m")),
+        r.h_min_m,
+        if r.ground_contact { "YES" } else { "no" }
+    );
+    let (lo, hi) = r.soc_range();
+    println!("battery state of charge {lo:.2}-{hi:.2}");
+    match r.memory_drift() {
+        Some((a, z, pct)) => println!(
+            "RSS after 1 h {:.1} MiB, at the end {:.1} MiB ({pct:+.1} %), peak {:.1} MiB",
+            a as f64 / 1024.0,
+            z as f64 / 1024.0,
+            r.peak_rss_kib() as f64 / 1024.0
+        ),
+        None => println!("RSS: fewer than two samples after the first hour"),
+    }
+    println!(
+        "tlogs: {} files kept, {:.1} MiB in all, {} started",
+        r.tlog_files,
+        r.tlog_bytes as f64 / 1024.0 / 1024.0,
+        r.tlog_started.map_or("-".into(), |n| n.to_string())
+    );
     Ok(())
 }

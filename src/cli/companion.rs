@@ -291,16 +291,6 @@ pub fn start_sitl_with(
     Ok(Child(child, err_path))
 }
 
-fn proc_status_kb(key: &str) -> Option<u64> {
-    let s = std::fs::read_to_string("/proc/self/status").ok()?;
-    s.lines()
-        .find(|l| l.starts_with(key))?
-        .split_whitespace()
-        .nth(1)?
-        .parse()
-        .ok()
-}
-
 fn cpu_time_s() -> Option<f64> {
     // utime + stime of this process (all threads), clock ticks (100 Hz on Linux).
     let s = std::fs::read_to_string("/proc/self/stat").ok()?;
@@ -372,7 +362,7 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
     let summary = rt.block_on(handle).context("companion task")??;
     let wall = t0.elapsed().as_secs_f64();
     let cpu = cpu_time_s().unwrap_or(0.0) - cpu0;
-    let hwm = proc_status_kb("VmHWM:").unwrap_or(0);
+    let hwm = dynsoar::runtime::proc_status_kib("VmHWM:").unwrap_or(0);
     println!(
         "companion benchmark: scenario {}, speed-up {}",
         scenario.display(),

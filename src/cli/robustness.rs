@@ -77,16 +77,6 @@ struct Flight {
     rss: Vec<(f64, u64)>,
 }
 
-fn rss_kb() -> Option<u64> {
-    let s = std::fs::read_to_string("/proc/self/status").ok()?;
-    s.lines()
-        .find(|l| l.starts_with("VmRSS:"))?
-        .split_whitespace()
-        .nth(1)?
-        .parse()
-        .ok()
-}
-
 fn fly(
     scenario: &Path,
     speedup: f64,
@@ -161,7 +151,7 @@ fn fly(
         if let Some(every) = report_every_s {
             if last_report.elapsed().as_secs_f64() >= every {
                 last_report = Instant::now();
-                let kb = rss_kb().unwrap_or(0);
+                let kb = dynsoar::runtime::proc_status_kib("VmRSS:").unwrap_or(0);
                 rss.push((last_boot_s, kb));
                 println!(
                     "  {:7.2} h flown, {:6.0} s wall, RSS {:6.1} MiB, lowest height in GUIDED {}",

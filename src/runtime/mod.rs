@@ -7,3 +7,15 @@
 pub mod companion;
 pub mod mav;
 pub mod tlog;
+
+/// A memory figure of this process from `/proc/self/status`, KiB (`key` as `"VmRSS:"`,
+/// `"VmHWM:"`); None where /proc is not readable (not Linux).
+pub fn proc_status_kib(key: &str) -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    s.lines()
+        .find(|l| l.starts_with(key))?
+        .split_whitespace()
+        .nth(1)?
+        .parse()
+        .ok()
+}

@@ -41,6 +41,7 @@ pub mod engagement;
 pub mod estimator;
 pub mod height;
 pub mod limits;
+pub mod lockstep;
 pub mod output;
 pub mod params;
 pub mod plan;
