@@ -118,6 +118,7 @@ fn companion_cases_are_what_the_planner_solves() {
             sun: paper_sun(c.lat_deg, c.day, c.solar_time_h),
             attenuation: 1.0,
             h_clearance_m: comp.h_clearance_m,
+            air_density_kg_m3: dynsoar::physics::constants::RHO_SEA_LEVEL_KG_M3,
             nodes: comp.nodes,
             control_rate_weight_w: comp.control_rate_weight_w,
             objective: file.planner.objective,

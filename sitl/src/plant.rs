@@ -212,7 +212,10 @@ impl Plant {
             ac.solar.eta_asc = 1.0;
         }
         let wind = sc.wind_field();
-        let model = FlightModel::new(ac, wind);
+        let mut model = FlightModel::new(ac, wind);
+        // The ISA density of the home altitude (1 % per 100 m: a cycle's few tens of metres
+        // of height change it by a fraction of that).
+        model.rho_kg_m3 = dynsoar::physics::atmosphere::isa_density_kg_m3(sc.home.alt_msl_m);
         let i = &sc.initial;
         let pos_wind = enu_to_wind([i.east_m, i.north_m, 0.0], wind.from_rad);
         let state = State {

@@ -251,6 +251,7 @@ pub fn best_known(path: &Path, o: &FlightOptions) -> Result<ScenarioBest> {
         sun,
         attenuation: 1.0,
         h_clearance_m: comp.h_clearance_m,
+        air_density_kg_m3: setup.sitl.plant.model.rho_kg_m3,
         nodes: comp.nodes,
         control_rate_weight_w: comp.control_rate_weight_w,
         objective: dynsoar::optim::Objective::default(),
@@ -272,7 +273,8 @@ pub fn best_known(path: &Path, o: &FlightOptions) -> Result<ScenarioBest> {
     };
     let ds = best_of(&problem);
     let no_ds = best_of(&problem.without_wind());
-    let model = dynsoar::physics::dynamics::FlightModel::new(planner_ac.aircraft(), wind);
+    let mut model = dynsoar::physics::dynamics::FlightModel::new(planner_ac.aircraft(), wind);
+    model.rho_kg_m3 = problem.model.rho_kg_m3;
     let loiter = Loiter {
         v_mps: ap.cruise_speed_mps,
         h_m: ap.loiter_height_m,

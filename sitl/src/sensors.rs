@@ -160,9 +160,11 @@ impl Sensors {
         ]
     }
 
-    /// Indicated airspeed, m/s (never negative).
+    /// Equivalent airspeed, as ArduPlane's VFR_HUD reports it (the true airspeed scaled by
+    /// `sqrt(rho / rho_0)` of the plant's air), m/s (never negative).
     pub fn airspeed_mps(&self, p: &Plant) -> f64 {
-        (p.state.v_mps + self.airspeed_err_mps).max(0.0)
+        let eas = dynsoar::physics::atmosphere::eas_from_tas_mps(p.state.v_mps, p.model.rho_kg_m3);
+        (eas + self.airspeed_err_mps).max(0.0)
     }
 
     /// Roll, pitch and yaw (yaw wrapped to `(-pi, pi]`), rad: the body attitude an AHRS
@@ -245,7 +247,8 @@ mod tests {
             s.step(&p);
         }
         assert_eq!(s.baro_h_m(&p), p.state.h_m);
-        assert_eq!(s.airspeed_mps(&p), p.state.v_mps);
+        let eas = s.airspeed_mps(&p);
+        assert!((eas * eas * 1.225 - p.model.rho_kg_m3 * p.state.v_mps.powi(2)).abs() < 1e-9);
         assert_eq!(s.gps_north_east_m(&p), p.north_east_m());
         let (_, v) = s.wind(&p);
         assert_eq!(v, p.wind_speed_mps());
@@ -273,7 +276,7 @@ mod tests {
             let (w, _) = wind_triangle(&TriangleInput {
                 v_ground_ned_mps: s.gps_velocity_ned_mps(&p),
                 eas_mps: s.airspeed_mps(&p),
-                alt_msl_m: f64::NAN,
+                alt_msl_m: 100.0 + p.state.h_m,
                 roll_rad: roll,
                 pitch_rad: pitch,
                 yaw_rad: yaw,
@@ -336,7 +339,11 @@ mod tests {
             let n = 200_000;
             for _ in 0..n {
                 s.step(&p);
-                a2 += (s.airspeed_mps(&p) - p.state.v_mps).powi(2);
+                let eas = dynsoar::physics::atmosphere::eas_from_tas_mps(
+                    p.state.v_mps,
+                    p.model.rho_kg_m3,
+                );
+                a2 += (s.airspeed_mps(&p) - eas).powi(2);
                 b2 += s.baro_drift_m.powi(2);
             }
             (

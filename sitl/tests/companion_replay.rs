@@ -56,6 +56,12 @@ fn env() -> (dynsoar::config::aircraft::AircraftFile, Sun, [f64; 3], f64) {
     (afile, sun, dir, i1)
 }
 
+/// The air of the dusk scenario's home altitude, which its plant flies in.
+fn scenario_density() -> f64 {
+    let sc = dynsoar::config::scenario::load(&repo().join("params/sitl/paper_dusk.toml")).unwrap();
+    dynsoar::physics::atmosphere::isa_density_kg_m3(sc.home.alt_msl_m)
+}
+
 fn record() -> WarmRecord {
     let text =
         std::fs::read_to_string(repo().join("params/companion/warm_paper_dusk.json")).unwrap();
@@ -73,6 +79,7 @@ fn plan() -> Plan {
         sun,
         attenuation: 1.0,
         h_clearance_m: 2.5,
+        air_density_kg_m3: scenario_density(),
         nodes: 40,
         control_rate_weight_w: dynsoar::config::companion::load_or_default(None)
             .unwrap()
@@ -187,6 +194,7 @@ fn fly(
             let x = s.plant.state;
             let m = Measured {
                 airspeed_mps: x.v_mps,
+                rho_kg_m3: s.plant.model.rho_kg_m3,
                 yaw_rad: s.plant.yaw_rad(),
                 h_m: x.h_m,
                 climb_mps: x.v_mps * x.gamma_rad.sin(),
@@ -320,6 +328,7 @@ fn regenerate_warm_cache() {
         h_clearance_m: cfg.envelope.h_min_m
             + cfg.envelope.h_margin_m
             + cfg.envelope.plan_clearance_m,
+        air_density_kg_m3: dynsoar::physics::constants::RHO_SEA_LEVEL_KG_M3,
         nodes: cfg.planner.nodes,
         control_rate_weight_w: cfg.planner.control_rate_weight_w,
         objective: dynsoar::optim::Objective::AvgPower,

@@ -914,6 +914,7 @@ pub fn bench_latency(a: LatencyArgs) -> anyhow::Result<()> {
             sun: paper_sun(45.0, 180.0, h),
             attenuation: 1.0,
             h_clearance_m: 2.5,
+            air_density_kg_m3: dynsoar::physics::constants::RHO_SEA_LEVEL_KG_M3,
             nodes: 40,
             control_rate_weight_w: 10.0,
             objective: Objective::AvgPower,

@@ -18,6 +18,7 @@
 //! open or gets wrong and what dynsoar does about each point.
 
 pub mod aero;
+pub mod atmosphere;
 pub mod attitude;
 pub mod battery;
 pub mod constants;

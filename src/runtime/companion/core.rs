@@ -111,7 +111,8 @@ pub struct Companion {
     refused: Option<(String, f64)>,
     /// Flight time the link came up, s.
     link_since_s: f64,
-    /// Height and airspeed of the autopilot's own flight (last seen while not steering).
+    /// Height and airspeed of the autopilot's own flight (last seen while not steering), the
+    /// airspeed true.
     loiter_seen: Option<(f64, f64)>,
     /// Preflight only: run the checks, never plan or steer.
     preflight: bool,
@@ -537,6 +538,7 @@ impl Companion {
                 }
             }
             Input::Position => {
+                self.sensing.set_air_density(self.v.air_density_kg_m3());
                 let rel = self.v.rel_alt_m.unwrap_or(f64::NAN);
                 let fit = self
                     .sensing
@@ -547,7 +549,7 @@ impl Companion {
                     self.add_wind_sample(&f, now);
                 }
                 if !self.eng.steering() {
-                    if let (Some(h), Some(a)) = (self.v.h_m, self.v.airspeed_mps) {
+                    if let (Some(h), Some(a)) = (self.v.h_m, self.v.true_airspeed_mps()) {
                         self.loiter_seen = Some((h, a));
                     }
                 }
@@ -1291,11 +1293,12 @@ impl Companion {
         tracing::info!("re-plan: {why}{}", if full { " (full search)" } else { "" });
         let env = &self.opts.config.envelope;
         Some(PlanRequest {
-            aircraft: self.envelope.aircraft_for_planner(&self.opts.aircraft),
+            aircraft: self.planner_aircraft(),
             wind: w.field(),
             sun,
             attenuation: att,
             h_clearance_m: self.params.get(Param::HMin) + margin + env.plan_clearance_m,
+            air_density_kg_m3: self.v.air_density_kg_m3(),
             nodes: p.nodes,
             control_rate_weight_w: p.control_rate_weight_w,
             objective: crate::optim::Objective::from_code(self.params.get(Param::Obj))
@@ -1313,17 +1316,33 @@ impl Companion {
     /// What the aircraft does if the companion does nothing, in the estimated wind: the
     /// autopilot's loiter at its cruise airspeed (else the airspeed it was seen flying), at the
     /// height it was seen loitering (else the current one), on its `WP_LOITER_RAD` circle.
+    /// True airspeed per equivalent airspeed in the flight's air, `sqrt(rho_0 / rho)`.
+    fn tas_per_eas(&self) -> f64 {
+        let sigma = self.v.air_density_kg_m3() / crate::physics::constants::RHO_SEA_LEVEL_KG_M3;
+        1.0 / sigma.max(0.1).sqrt()
+    }
+
+    /// The aircraft the planner flies: the envelope's limits, its lowest airspeed (the
+    /// autopilot's, an equivalent airspeed) as the true airspeed of the flight's air.
+    fn planner_aircraft(&self) -> crate::config::aircraft::AircraftFile {
+        let mut a = self.envelope.aircraft_for_planner(&self.opts.aircraft);
+        a.v_min_mps *= self.tas_per_eas();
+        a
+    }
+
     fn loiter_baseline(
         &self,
         w: &profile_fit::WindEstimate,
         sun: &Sun,
         att: f64,
     ) -> Option<LoiterPower> {
-        let ac = self.envelope.aircraft_for_planner(&self.opts.aircraft);
-        let model = crate::physics::dynamics::FlightModel::new(ac.aircraft(), w.field());
+        let ac = self.planner_aircraft();
+        let mut model = crate::physics::dynamics::FlightModel::new(ac.aircraft(), w.field());
+        model.rho_kg_m3 = self.v.air_density_kg_m3();
         let v = self
             .envelope
             .v_cruise_mps
+            .map(|v| v * self.tas_per_eas())
             .or(self.loiter_seen.map(|l| l.1))?;
         let h = self.loiter_seen.map(|l| l.0).or(self.v.h_m)?;
         let (r, sign) = self
@@ -1599,10 +1618,11 @@ impl Companion {
             )));
             return;
         }
-        if m.airspeed_mps < v_lo || m.airspeed_mps > v_hi {
+        // The autopilot's airspeed limits are equivalent airspeeds.
+        if m.eas_mps() < v_lo || m.eas_mps() > v_hi {
             self.eng = Engagement::Standby(Wait::Envelope(format!(
                 "airspeed {:.1} m/s outside {v_lo:.1}..{v_hi:.1}",
-                m.airspeed_mps
+                m.eas_mps()
             )));
             return;
         }
@@ -2054,7 +2074,7 @@ impl Companion {
             t_s: t,
             h_m: m.h_m,
             climb_mps: m.climb_mps,
-            airspeed_mps: m.airspeed_mps,
+            airspeed_mps: m.eas_mps(),
             pull_out_m: self.pull_out_m(&m),
         };
         let Some(sv) = self.survey.as_mut() else {
@@ -2082,7 +2102,7 @@ impl Companion {
                 let (roll, pitch, thrust) = survey::level_target(
                     &ac,
                     crate::physics::constants::G_MPS2,
-                    m.airspeed_mps,
+                    m.eas_mps(),
                     self.opts.config.survey.bank_rad,
                 );
                 let (roll, pitch, thrust) = self.envelope.clip(roll, pitch, thrust);

@@ -27,6 +27,8 @@ pub struct PlanRequest {
     pub attenuation: f64,
     /// Wingtip clearance for the optimiser's eq. 36, m.
     pub h_clearance_m: f64,
+    /// Air density the cycle is flown in (ISA at the site's altitude), kg/m^3.
+    pub air_density_kg_m3: f64,
     /// Collocation nodes.
     pub nodes: usize,
     /// Control-smoothness penalty weight, W (`OcpSettings::control_rate_weight_w`).
@@ -197,13 +199,17 @@ pub fn problem(req: &PlanRequest) -> CycleProblem {
     ocp.h_min_m = req.h_clearance_m;
     ocp.control_rate_weight_w = req.control_rate_weight_w;
     ocp.objective = req.objective;
-    problem_with_sun(
+    let mut p = problem_with_sun(
         req.aircraft.aircraft(),
         req.wind,
         &req.sun,
         req.attenuation,
         ocp,
-    )
+    );
+    if req.air_density_kg_m3.is_finite() && req.air_density_kg_m3 > 0.0 {
+        p.model.rho_kg_m3 = req.air_density_kg_m3;
+    }
+    p
 }
 
 /// The DS problem `prob` solved from the no-wind cycle `no_wind` when the DS plan's power
@@ -369,6 +375,7 @@ mod tests {
             sun: Sun::from_ephemeris(&sp),
             attenuation: 1.0,
             h_clearance_m: 2.5,
+            air_density_kg_m3: crate::physics::constants::RHO_SEA_LEVEL_KG_M3,
             nodes: 30,
             control_rate_weight_w: 10.0,
             objective: Objective::AvgPower,

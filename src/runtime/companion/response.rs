@@ -36,7 +36,6 @@
 //! `k_L = 1` are used.
 
 use crate::physics::attitude::{alpha_from_pitch, attitude_from_controls};
-use crate::physics::constants::RHO_SEA_LEVEL_KG_M3;
 use crate::physics::dynamics::Aircraft;
 
 /// Tracking error below which an axis is taken to respond linearly, rad.
@@ -195,8 +194,10 @@ pub struct ResponseSample {
     pub roll_rad: f64,
     /// Measured pitch, rad.
     pub pitch_rad: f64,
-    /// Airspeed, m/s.
+    /// True airspeed, m/s.
     pub airspeed_mps: f64,
+    /// Air density, kg/m^3.
+    pub rho_kg_m3: f64,
     /// Climb rate, m/s.
     pub climb_mps: f64,
     /// Target roll, rad (None: no target in force, e.g. the autopilot's own navigation).
@@ -271,7 +272,7 @@ impl ResponseId {
         let meas = v * (gamma - g0) / dt + g_mps2 * gm.cos();
         let alpha = alpha_from_pitch(th, gm, mu);
         let cl = (ac.lift_slope_per_rad * (alpha - ac.alpha_zero_lift_rad)).min(ac.cl_max);
-        let q_s = 0.5 * RHO_SEA_LEVEL_KG_M3 * v * v * ac.wing_area_m2;
+        let q_s = 0.5 * s.rho_kg_m3 * v * v * ac.wing_area_m2;
         let model = q_s * cl * mu.cos() / ac.mass_kg;
         if meas.is_finite() && model.is_finite() && model.abs() > 0.3 * g_mps2 {
             self.lift_mm = l * self.lift_mm + model * model;
@@ -304,8 +305,10 @@ impl ResponseId {
 pub struct PullOutStart {
     /// Height, m.
     pub h_m: f64,
-    /// Airspeed, m/s.
+    /// True airspeed, m/s.
     pub airspeed_mps: f64,
+    /// Air density, kg/m^3.
+    pub rho_kg_m3: f64,
     /// Climb rate, m/s.
     pub climb_mps: f64,
     /// Roll, rad.
@@ -355,7 +358,7 @@ pub fn pull_out_min_height_m(
         let alpha = alpha_from_pitch(pitch, gamma, roll);
         let cl = (resp.lift_factor * ac.lift_slope_per_rad * (alpha - ac.alpha_zero_lift_rad))
             .clamp(-ac.cl_max, ac.cl_max);
-        let q_s = 0.5 * RHO_SEA_LEVEL_KG_M3 * v * v * ac.wing_area_m2;
+        let q_s = 0.5 * s.rho_kg_m3 * v * v * ac.wing_area_m2;
         let lift = q_s * cl;
         let drag = q_s * (ac.cd0 + ac.k_d * cl * cl);
         let v_dot = (ac.thrust_max_n - drag) / ac.mass_kg - g_mps2 * gamma.sin();
@@ -381,6 +384,7 @@ mod tests {
         PullOutStart {
             h_m: 30.0,
             airspeed_mps: 18.0,
+            rho_kg_m3: crate::physics::constants::RHO_SEA_LEVEL_KG_M3,
             climb_mps: -6.0,
             roll_rad: 0.6,
             pitch_rad: -0.35,
@@ -431,6 +435,7 @@ mod tests {
         let s = dive();
         let m = super::super::tracker::Measured {
             airspeed_mps: s.airspeed_mps,
+            rho_kg_m3: crate::physics::constants::RHO_SEA_LEVEL_KG_M3,
             yaw_rad: 0.0,
             h_m: s.h_m,
             climb_mps: s.climb_mps,
@@ -511,6 +516,7 @@ mod tests {
                     roll_rad: r,
                     pitch_rad: p,
                     airspeed_mps: 15.0,
+                    rho_kg_m3: crate::physics::constants::RHO_SEA_LEVEL_KG_M3,
                     climb_mps: 0.0,
                     roll_cmd_rad: Some(rc),
                     pitch_cmd_rad: Some(pc),
@@ -591,6 +597,7 @@ mod tests {
                 roll_rad: 0.0,
                 pitch_rad: 0.0,
                 airspeed_mps: 15.0,
+                rho_kg_m3: crate::physics::constants::RHO_SEA_LEVEL_KG_M3,
                 climb_mps: 0.0,
                 roll_cmd_rad: Some(0.0),
                 pitch_cmd_rad: Some(0.0),

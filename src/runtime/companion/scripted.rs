@@ -549,6 +549,7 @@ fn a_dive_whose_pull_out_would_reach_the_floor_disengages_above_it() {
     s.climb_mps = -8.0;
     let m = crate::runtime::companion::tracker::Measured {
         airspeed_mps: s.airspeed_mps,
+        rho_kg_m3: crate::physics::constants::RHO_SEA_LEVEL_KG_M3,
         yaw_rad: s.yaw_rad,
         h_m: s.h_m,
         climb_mps: s.climb_mps,

@@ -76,6 +76,8 @@ pub struct Sensing {
     tracking: TrackingStat,
     response: ResponseId,
     limits: AttitudeLimits,
+    /// Air density of the flight, kg/m^3 (sea level until set).
+    rho_kg_m3: f64,
     attitude: Option<(f64, f64, f64, f64)>,
     airspeed: Option<(f64, f64)>,
     /// The last position: flight time, AMSL altitude (m), NED ground velocity (m/s).
@@ -103,6 +105,7 @@ impl Sensing {
             tracking: TrackingStat::default(),
             response: ResponseId::new(0.999, attitude_tau_s),
             limits: AttitudeLimits::NONE,
+            rho_kg_m3: crate::physics::constants::RHO_SEA_LEVEL_KG_M3,
             attitude: None,
             airspeed: None,
             position: None,
@@ -116,6 +119,14 @@ impl Sensing {
             battery_since_s: None,
             height_source: None,
             events: Vec::new(),
+        }
+    }
+
+    /// The air density of the flight, kg/m^3 (the response and the pull-out work with the
+    /// true airspeed and `rho V^2 / 2`); a non-finite or non-positive value is ignored.
+    pub fn set_air_density(&mut self, rho_kg_m3: f64) {
+        if rho_kg_m3.is_finite() && rho_kg_m3 > 0.0 {
+            self.rho_kg_m3 = rho_kg_m3;
         }
     }
 
@@ -149,7 +160,8 @@ impl Sensing {
         let cmd = self
             .target
             .filter(|(t, _, _)| t_s - t <= TARGET_IN_FORCE_S && t_s >= *t);
-        if let Some((_, airspeed)) = self.airspeed {
+        if let Some((_, eas)) = self.airspeed {
+            let sigma = self.rho_kg_m3 / crate::physics::constants::RHO_SEA_LEVEL_KG_M3;
             self.response.add(
                 ac,
                 g_mps2,
@@ -158,7 +170,8 @@ impl Sensing {
                     t_s,
                     roll_rad,
                     pitch_rad,
-                    airspeed_mps: airspeed,
+                    airspeed_mps: eas / sigma.max(0.1).sqrt(),
+                    rho_kg_m3: self.rho_kg_m3,
                     climb_mps: self.climb_mps,
                     roll_cmd_rad: cmd.map(|c| c.1),
                     pitch_cmd_rad: cmd.map(|c| c.2),
@@ -375,8 +388,8 @@ impl Sensing {
         self.response.response()
     }
 
-    /// Lowest height of a recovery started from this state, through the measured response,
-    /// m.
+    /// Lowest height of a recovery started from this state (`airspeed_mps` the true
+    /// airspeed), through the measured response, m.
     pub fn pull_out_m(
         &self,
         ac: &Aircraft,
@@ -395,6 +408,7 @@ impl Sensing {
             &PullOutStart {
                 h_m,
                 airspeed_mps,
+                rho_kg_m3: self.rho_kg_m3,
                 climb_mps,
                 roll_rad,
                 pitch_rad: pitch,

@@ -103,7 +103,8 @@ pub struct SurveyState {
     pub h_m: f64,
     /// Climb rate, m/s.
     pub climb_mps: f64,
-    /// Airspeed, m/s.
+    /// Equivalent airspeed, m/s (the survey works with `rho_0 EAS^2 / 2` and the
+    /// autopilot's limits, both in equivalent airspeed).
     pub airspeed_mps: f64,
     /// Lowest height of a pull-out started now, m.
     pub pull_out_m: f64,

@@ -94,8 +94,11 @@ impl Gains {
 /// The measured state the tracker needs.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Measured {
-    /// Airspeed, m/s.
+    /// True airspeed, m/s.
     pub airspeed_mps: f64,
+    /// Air density, kg/m^3 (the lift's dynamic pressure is `rho V^2 / 2` with the true
+    /// airspeed).
+    pub rho_kg_m3: f64,
     /// True yaw (heading), rad clockwise from north.
     pub yaw_rad: f64,
     /// Height above ground, m.
@@ -107,6 +110,11 @@ pub struct Measured {
 }
 
 impl Measured {
+    /// Equivalent airspeed (what the autopilot's airspeed limits are in), m/s.
+    pub fn eas_mps(&self) -> f64 {
+        crate::physics::atmosphere::eas_from_tas_mps(self.airspeed_mps, self.rho_kg_m3)
+    }
+
     /// Air-relative flight-path angle `gamma`, rad.
     pub fn gamma_rad(&self) -> f64 {
         (self.climb_mps / self.airspeed_mps.max(1.0))
@@ -198,7 +206,7 @@ pub fn join_phase(
 pub fn pull_out_height_m(ac: &Aircraft, g_mps2: f64, tau_s: f64, m: &Measured) -> f64 {
     let w = (-m.climb_mps).max(0.0);
     let v = m.airspeed_mps.max(1.0);
-    let q_s = 0.5 * crate::physics::constants::RHO_SEA_LEVEL_KG_M3 * v * v * ac.wing_area_m2;
+    let q_s = 0.5 * m.rho_kg_m3 * v * v * ac.wing_area_m2;
     let a_up = (0.9 * ac.cl_max * q_s / ac.mass_kg - g_mps2).max(0.5 * g_mps2);
     m.h_m - w * tau_s - w * w / (2.0 * a_up)
 }
@@ -216,7 +224,7 @@ pub const RECOVERY_CLIMB_RAD: f64 = 0.087;
 /// Returns `(roll, pitch, throttle)` in rad, rad and 0..1.
 pub fn recovery_setpoint(ac: &Aircraft, g_mps2: f64, tau_s: f64, m: &Measured) -> (f64, f64, f64) {
     let v = m.airspeed_mps.max(1.0);
-    let q_s = 0.5 * crate::physics::constants::RHO_SEA_LEVEL_KG_M3 * v * v * ac.wing_area_m2;
+    let q_s = 0.5 * m.rho_kg_m3 * v * v * ac.wing_area_m2;
     let cl_pull = 0.9 * ac.cl_max;
     let gamma = m.gamma_rad();
     let pitch = if gamma < RECOVERY_CLIMB_RAD {
@@ -353,7 +361,7 @@ pub fn setpoint_raised(
     let e_v = xs.v_mps - m.airspeed_mps;
     let e_climb = xs.v_mps * xs.gamma_rad.sin() - descent_mps - m.climb_mps;
     let e_psi = wrap_pi(xs.psi_rad - psi);
-    let q_s = 0.5 * crate::physics::constants::RHO_SEA_LEVEL_KG_M3 * v * v * ac.wing_area_m2;
+    let q_s = 0.5 * m.rho_kg_m3 * v * v * ac.wing_area_m2;
     let mass = ac.mass_kg;
     // Height PD as a vertical acceleration, its C_L share limited.
     let a_max = gains.max_cl_correction * q_s / mass;
@@ -463,6 +471,7 @@ mod tests {
         let g = crate::physics::constants::G_MPS2;
         let at = |h_m: f64| Measured {
             airspeed_mps: 12.0,
+            rho_kg_m3: crate::physics::constants::RHO_SEA_LEVEL_KG_M3,
             yaw_rad: paper_heading_to_true_rad(x.psi_rad, from),
             h_m,
             climb_mps: 0.0,
@@ -500,6 +509,7 @@ mod tests {
         assert!((ph - 3.0).abs() < 1e-6);
         let m = Measured {
             airspeed_mps: 12.0,
+            rho_kg_m3: crate::physics::constants::RHO_SEA_LEVEL_KG_M3,
             yaw_rad: yaw,
             h_m: 20.0,
             climb_mps: 0.0,
@@ -523,6 +533,7 @@ mod tests {
         let low = Measured {
             h_m: 17.0,
             airspeed_mps: 11.0,
+            rho_kg_m3: crate::physics::constants::RHO_SEA_LEVEL_KG_M3,
             ..m
         };
         let sp2 = setpoint(&plan, &ac, g, &gains(), ph, from, &low);
@@ -575,6 +586,7 @@ mod tests {
         let from = 0.3;
         let m = Measured {
             airspeed_mps: 12.0,
+            rho_kg_m3: crate::physics::constants::RHO_SEA_LEVEL_KG_M3,
             yaw_rad: paper_heading_to_true_rad(0.55, from),
             h_m: 25.0,
             climb_mps: 0.0,
@@ -604,6 +616,7 @@ mod tests {
         let g = crate::physics::constants::G_MPS2;
         let level = Measured {
             airspeed_mps: 20.0,
+            rho_kg_m3: crate::physics::constants::RHO_SEA_LEVEL_KG_M3,
             yaw_rad: 0.0,
             h_m: 10.0,
             climb_mps: 0.0,
@@ -612,6 +625,7 @@ mod tests {
         assert_eq!(pull_out_height_m(&ac, g, 0.25, &level), 10.0);
         let dive = Measured {
             airspeed_mps: 28.0,
+            rho_kg_m3: crate::physics::constants::RHO_SEA_LEVEL_KG_M3,
             climb_mps: -20.0,
             ..level
         };
@@ -626,6 +640,7 @@ mod tests {
         let tau = 0.25;
         let dive = Measured {
             airspeed_mps: 14.0,
+            rho_kg_m3: crate::physics::constants::RHO_SEA_LEVEL_KG_M3,
             yaw_rad: 1.0,
             h_m: 6.0,
             climb_mps: -9.0,

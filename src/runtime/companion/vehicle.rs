@@ -223,7 +223,7 @@ pub struct VehicleState {
     pub pitch_rad: f64,
     /// True yaw, rad in `[0, 2 pi)`.
     pub yaw_rad: Option<f64>,
-    /// Airspeed, m/s.
+    /// Airspeed as VFR_HUD reports it: ArduPlane's equivalent airspeed, m/s.
     pub airspeed_mps: Option<f64>,
     /// UTC minus the autopilot's boot clock, s.
     pub unix_offset_s: Option<f64>,
@@ -285,6 +285,20 @@ fn finite(v: f64) -> Option<f64> {
 }
 
 impl VehicleState {
+    /// Altitude of home above mean sea level, m: GLOBAL_POSITION_INT `alt - relative_alt`
+    /// (the ground a cycle near it is flown over); None before a position.
+    pub fn home_alt_msl_m(&self) -> Option<f64> {
+        let h = self.rel_alt_m?;
+        let a = self.alt_msl_m - h;
+        a.is_finite().then_some(a)
+    }
+
+    /// The ISA air density a cycle is flown in, kg/m^3: at the home altitude (sea level
+    /// before a position is known).
+    pub fn air_density_kg_m3(&self) -> f64 {
+        crate::physics::atmosphere::isa_density_kg_m3(self.home_alt_msl_m().unwrap_or(0.0))
+    }
+
     /// An empty state.
     pub fn new() -> VehicleState {
         VehicleState {
@@ -407,10 +421,19 @@ impl VehicleState {
         }
     }
 
+    /// True airspeed, m/s: the equivalent airspeed scaled by `sqrt(rho_0 / rho)` of
+    /// [`Self::air_density_kg_m3`].
+    pub fn true_airspeed_mps(&self) -> Option<f64> {
+        let eas = self.airspeed_mps?;
+        let sigma = self.air_density_kg_m3() / crate::physics::constants::RHO_SEA_LEVEL_KG_M3;
+        Some(eas / sigma.max(0.1).sqrt())
+    }
+
     /// The measured state the tracker needs (None while airspeed, yaw or height is missing).
     pub fn measured(&self) -> Option<super::tracker::Measured> {
         Some(super::tracker::Measured {
-            airspeed_mps: self.airspeed_mps?,
+            airspeed_mps: self.true_airspeed_mps()?,
+            rho_kg_m3: self.air_density_kg_m3(),
             yaw_rad: self.yaw_rad?,
             h_m: self.h_m?,
             climb_mps: self.climb_mps,
@@ -466,6 +489,24 @@ mod tests {
         assert!(matches!(v.ingest(&pos(i32::MAX), 0.6), Input::Rejected(_)));
         assert_eq!(v.lat_deg, Some(45.0));
         assert_eq!(v.h_m, Some(30.0));
+    }
+
+    #[test]
+    fn the_air_density_is_the_isa_density_of_the_home_altitude() {
+        let mut v = VehicleState::new();
+        assert_eq!(v.air_density_kg_m3(), 1.225);
+        // 60 m above a home at 1900 m AMSL: the cycle is flown in the air of 1900 m.
+        let m = apm::MavMessage::GLOBAL_POSITION_INT(apm::GLOBAL_POSITION_INT_DATA {
+            lat: 10_000_000,
+            alt: 1_960_000,
+            relative_alt: 60_000,
+            ..apm::GLOBAL_POSITION_INT_DATA::DEFAULT
+        });
+        assert_eq!(v.ingest(&m, 0.0), Input::Position);
+        assert!((v.home_alt_msl_m().unwrap() - 1900.0).abs() < 1e-6);
+        let rho = v.air_density_kg_m3();
+        assert!((rho - crate::physics::atmosphere::isa_density_kg_m3(1900.0)).abs() < 1e-12);
+        assert!(rho < 1.03 && rho > 1.0, "{rho}");
     }
 
     #[test]

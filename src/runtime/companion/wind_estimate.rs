@@ -47,17 +47,7 @@
 
 use crate::physics::frames::wrap_2pi;
 
-/// ISA density ratio `rho / rho_0` at geopotential altitude `alt_m` (troposphere).
-pub fn isa_density_ratio(alt_m: f64) -> f64 {
-    let a = alt_m.clamp(-500.0, 11_000.0);
-    (1.0 - 2.255_77e-5 * a).powf(4.2559)
-}
-
-/// True airspeed from equivalent airspeed at altitude `alt_m` AMSL (ISA), m/s.
-pub fn tas_from_eas_mps(eas_mps: f64, alt_m: f64) -> f64 {
-    let r = isa_density_ratio(if alt_m.is_finite() { alt_m } else { 0.0 });
-    eas_mps / r.max(0.1).sqrt()
-}
+pub use crate::physics::atmosphere::{isa_density_ratio, tas_from_eas_mps};
 
 /// Smallest conditioning `c` of the angle-of-attack solve of a usable sample (see the module
 /// documentation).
