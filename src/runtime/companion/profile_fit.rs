@@ -18,8 +18,9 @@
 //! The last *identified* shape (model, `p` or `z0`) is kept while the data cannot identify
 //! one (a loiter after a survey), its confidence decaying with a memory
 //! [`SHAPE_MEMORY_FACTOR`] times the data's; a fit at least as confident as the decayed
-//! one replaces it. `V_R` always comes from the current data with the shape in use (their
-//! weighted mean over the memory, without the drift term).
+//! one replaces it. A shape in use stays in use until its confidence falls below
+//! [`TRUST_HOLD_FRACTION`] of `trust_confidence`. `V_R` always comes from the current data
+//! with the shape in use (their weighted mean over the memory, without the drift term).
 //!
 //! # Two profile models, chosen by residual
 //! - Eq. 1's power law `V_w = V_R (h/H_R)^p`;
@@ -63,6 +64,10 @@ pub const MIN_FIT_HEIGHT_M: f64 = 0.5;
 pub const MAX_FIT_HEIGHT_M: f64 = 1000.0;
 /// A kept shape's confidence decays this many times slower than the data are forgotten.
 pub const SHAPE_MEMORY_FACTOR: f64 = 10.0;
+/// Hysteresis of the trust in a fitted shape: once trusted, it stays trusted until its
+/// confidence falls below this fraction of `trust_confidence` (a confidence hovering at the
+/// threshold does not switch `p` between the fit and the configured value).
+pub const TRUST_HOLD_FRACTION: f64 = 0.8;
 /// The log law is chosen when its band residual is below this fraction of the power law's.
 pub const LOG_PREFERENCE: f64 = 0.95;
 /// Heights over the band at which the power-law equivalent of a log law is matched.
@@ -626,7 +631,12 @@ impl WindEstimator {
                 f64::NAN
             }
         };
-        let trusted_now = confidence >= self.set.trust_confidence
+        let threshold = if self.cached.fitted_exponent {
+            TRUST_HOLD_FRACTION * self.set.trust_confidence
+        } else {
+            self.set.trust_confidence
+        };
+        let trusted_now = confidence >= threshold
             && spread >= self.set.min_log_height_spread
             && p_fit.is_finite()
             && (0.01..=1.0).contains(&p_fit);
@@ -665,7 +675,7 @@ impl WindEstimator {
         } else {
             confidence
         };
-        let trusted = shape.trusted && shape_conf >= self.set.trust_confidence;
+        let trusted = shape.trusted && shape_conf >= threshold;
         // Strength with the chosen shape, from all remembered heights: the memory's mean
         // (the drift term serves the shape; extrapolated to now it is noisier).
         let (v_ref, p, model, equiv_rms) = match (trusted, shape.model) {
@@ -884,6 +894,44 @@ mod tests {
         assert!((w.exponent - 0.18).abs() < 0.03, "{w:?}");
         // The strength follows the recent 5 % increase.
         assert!((w.v_ref_mps / 7.9 - 1.05).abs() < 0.02, "{w:?}");
+    }
+
+    #[test]
+    fn an_identified_shape_stays_in_use_down_to_the_hold_fraction_of_the_trust() {
+        let mut e = WindEstimator::new(set(), 8.0, 20.0, 0.25, 0.0);
+        let truth = |h: f64| 7.9 * (h / 20.0f64).powf(0.18);
+        let mut h = 30.0;
+        for k in 0..250 {
+            e.add(h, truth(h), 0.0);
+            h += if k < 125 { -0.2 } else { 0.2 };
+        }
+        assert!(e.estimate().fitted_exponent, "{:?}", e.estimate());
+        // A long loiter at one height: the kept shape's confidence decays through the trust
+        // threshold (0.5) to below the hold (0.4).
+        let (mut seen_between, mut seen_below) = (false, false);
+        for _ in 0..200_000 {
+            e.add(30.0, truth(30.0), 0.0);
+            let w = e.estimate();
+            let trust = set().trust_confidence;
+            if w.confidence < trust && w.confidence >= TRUST_HOLD_FRACTION * trust {
+                seen_between = true;
+                assert!(w.fitted_exponent, "dropped above the hold: {w:?}");
+                assert!((w.exponent - 0.18).abs() < 0.03, "{w:?}");
+            }
+            if w.confidence < TRUST_HOLD_FRACTION * trust - 0.01 {
+                seen_below = true;
+                assert!(!w.fitted_exponent, "kept below the hold: {w:?}");
+                assert_eq!(w.exponent, 0.25);
+                break;
+            }
+        }
+        assert!(seen_between && seen_below, "{:?}", e.estimate());
+        // Untrusted again, a shape needs the full threshold: the same loiter does not bring
+        // it back.
+        for _ in 0..1000 {
+            e.add(30.0, truth(30.0), 0.0);
+            assert!(!e.estimate().fitted_exponent);
+        }
     }
 
     #[test]
