@@ -49,6 +49,8 @@ struct PlannerState {
     held_loiter: Option<LoiterPower>,
     /// The floor margin the running solve was requested with, m.
     pending_margin_m: Option<f64>,
+    /// The pull-out lift the running solve was requested with, m.
+    pending_lift_m: Option<f64>,
     /// The running solve is a full search ([`policy::full_search_due`]).
     pending_full: bool,
     /// Flight time of the last full search's request, s.
@@ -73,6 +75,11 @@ pub struct Companion {
     survey_tried: bool,
     /// The floor margin of the plan held (its wingtip clearance was made for it), m.
     plan_margin_m: Option<f64>,
+    /// The planning lift after stops by the pull-out guard and the flight time it was set,
+    /// (m, s) ([`policy::lift_after_pull_out_stop`]).
+    pull_out_lift: (f64, f64),
+    /// The pull-out lift the plan held was made with, m.
+    plan_lift_m: f64,
     /// Flight time of the latest input or tick, s.
     t_s: f64,
     /// `time_boot_ms` of the last ATTITUDE the measurements took.
@@ -196,6 +203,8 @@ impl Companion {
             survey: None,
             survey_tried: false,
             plan_margin_m: None,
+            pull_out_lift: (0.0, 0.0),
+            plan_lift_m: 0.0,
             t_s: 0.0,
             last_attitude_boot_ms: None,
             v: VehicleState::new(),
@@ -819,6 +828,11 @@ impl Companion {
             let po = self.pull_out_m(&m);
             if po < floor {
                 let t = self.flight_now(now);
+                let (lift, since) = self.pull_out_lift;
+                self.pull_out_lift = (
+                    policy::lift_after_pull_out_stop(lift, since, t, floor, po),
+                    t,
+                );
                 // Within STATUSTEXT's 50 characters with the "DS off: " prefix.
                 self.disengage(
                     &format!(
@@ -835,6 +849,12 @@ impl Companion {
     /// margin now ([`Self::margin_m`]).
     pub fn floor_m(&self) -> f64 {
         self.params.get(Param::HMin) + self.plan_margin_m.unwrap_or_else(|| self.margin_m())
+    }
+
+    /// The planning lift at flight time `t_s` after stops by the pull-out guard, m.
+    pub fn pull_out_lift_now(&self, t_s: f64) -> f64 {
+        let (lift, since) = self.pull_out_lift;
+        policy::pull_out_lift_m(lift, since, t_s)
     }
 
     /// The floor margin now ([`height::floor_margin_m`]): `DS_HMARGIN`, or when larger the
@@ -1241,6 +1261,7 @@ impl Companion {
                 i1_w: pl.i1_w,
                 soc: pl.soc,
                 margin_m: self.plan_margin_m.unwrap_or(f64::NAN),
+                lift_m: self.plan_lift_m,
             }
         });
         let margin = self.margin_m();
@@ -1250,6 +1271,7 @@ impl Companion {
             i1_w: i1,
             soc: self.v.soc,
             margin_m: margin,
+            lift_m: self.pull_out_lift_now(t),
         };
         let why = policy::replan_reason(
             planned.as_ref(),
@@ -1272,6 +1294,7 @@ impl Companion {
         self.planner.pending_reason = Some(why).filter(|r| !r.same_conditions() || same);
         self.planner.pending_loiter = self.loiter_baseline(&w, &sun, att);
         self.planner.pending_margin_m = Some(margin);
+        self.planner.pending_lift_m = Some(current.lift_m);
         let with_no_wind = self.planner.no_wind_w.is_none()
             || policy::sun_moved(self.planner.no_wind_i1, i1, self.params.get(Param::RpSun));
         let p = &self.opts.config.planner;
@@ -1297,7 +1320,10 @@ impl Companion {
             wind: w.field(),
             sun,
             attenuation: att,
-            h_clearance_m: self.params.get(Param::HMin) + margin + env.plan_clearance_m,
+            h_clearance_m: self.params.get(Param::HMin)
+                + margin
+                + env.plan_clearance_m
+                + current.lift_m,
             air_density_kg_m3: self.v.air_density_kg_m3(),
             nodes: p.nodes,
             control_rate_weight_w: p.control_rate_weight_w,
@@ -1385,7 +1411,8 @@ impl Companion {
                     if let Some(h) = h {
                         let clearance = self.params.get(Param::HMin)
                             + self.planner.pending_margin_m.unwrap_or(0.0)
-                            + self.opts.config.envelope.plan_clearance_m;
+                            + self.opts.config.envelope.plan_clearance_m
+                            + self.planner.pending_lift_m.unwrap_or(0.0);
                         p = p.moved_to_height(h, clearance, 0.5 * self.opts.aircraft.wing_span_m);
                     }
                 }
@@ -1465,6 +1492,7 @@ impl Companion {
                         self.plan = None;
                         self.plan_margin_m = None;
                         self.planner.pending_margin_m = None;
+                        self.planner.pending_lift_m = None;
                         self.planner.held_loiter = None;
                         let over = if loiter_w.is_some() {
                             "the loiter"
@@ -1494,6 +1522,9 @@ impl Companion {
                 self.wind.set_band(plan_band_m(&p));
                 if let Some(m) = self.planner.pending_margin_m.take() {
                     self.plan_margin_m = Some(m);
+                }
+                if let Some(l) = self.planner.pending_lift_m.take() {
+                    self.plan_lift_m = l;
                 }
                 self.plan = Some(p);
                 if let Engagement::Engaged(tr) = &mut self.eng {

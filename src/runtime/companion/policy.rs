@@ -14,6 +14,44 @@ pub struct Conditions {
     pub soc: f64,
     /// Floor margin above `DS_HMIN` ([`super::height::floor_margin_m`]), m.
     pub margin_m: f64,
+    /// Extra clearance after dives stopped by the pull-out guard ([`pull_out_lift_m`]), m.
+    pub lift_m: f64,
+}
+
+/// Each stop by the pull-out guard lifts the planned cycle by the shortfall of its predicted
+/// pull-out plus this, m.
+pub const PULL_OUT_LIFT_STEP_M: f64 = 1.0;
+/// Largest lift, m.
+pub const PULL_OUT_LIFT_MAX_M: f64 = 8.0;
+/// The lift halves over this much flight without another stop, s.
+pub const PULL_OUT_LIFT_HALF_LIFE_S: f64 = 600.0;
+
+/// The planning lift at flight time `t_s` of a lift `lift_m` set at `since_s` (halving every
+/// [`PULL_OUT_LIFT_HALF_LIFE_S`]); 0 for non-finite input.
+pub fn pull_out_lift_m(lift_m: f64, since_s: f64, t_s: f64) -> f64 {
+    let age = (t_s - since_s).max(0.0);
+    let l = lift_m * 0.5f64.powf(age / PULL_OUT_LIFT_HALF_LIFE_S);
+    if l.is_finite() {
+        l.clamp(0.0, PULL_OUT_LIFT_MAX_M)
+    } else {
+        0.0
+    }
+}
+
+/// The lift after a stop by the pull-out guard at `t_s`: the lift decayed to then, plus the
+/// predicted pull-out's shortfall below the floor, plus [`PULL_OUT_LIFT_STEP_M`], at most
+/// [`PULL_OUT_LIFT_MAX_M`]. A cycle whose dive the guard stops is planned higher, instead of
+/// being joined, stopped and joined again on every lap.
+pub fn lift_after_pull_out_stop(
+    lift_m: f64,
+    since_s: f64,
+    t_s: f64,
+    floor_m: f64,
+    pull_out_m: f64,
+) -> f64 {
+    let short = (floor_m - pull_out_m).max(0.0);
+    let short = if short.is_finite() { short } else { 0.0 };
+    (pull_out_lift_m(lift_m, since_s, t_s) + short + PULL_OUT_LIFT_STEP_M).min(PULL_OUT_LIFT_MAX_M)
 }
 
 /// A floor margin that grew by more than this since the plan was made re-plans (the plan's
@@ -70,6 +108,13 @@ pub enum ReplanReason {
         /// Now.
         to: f64,
     },
+    /// The pull-out guard stopped the cycle's dive: it is planned higher.
+    PullOutLift {
+        /// Planned with, m.
+        from: f64,
+        /// Now, m.
+        to: f64,
+    },
     /// The floor margin grew (height source or observed tracking error).
     FloorMargin {
         /// Planned for, m.
@@ -100,6 +145,9 @@ impl std::fmt::Display for ReplanReason {
             ReplanReason::Battery { from, to } => write!(f, "battery {from:.2} -> {to:.2}"),
             ReplanReason::FloorMargin { from, to } => {
                 write!(f, "floor margin {from:.1} -> {to:.1} m")
+            }
+            ReplanReason::PullOutLift { from, to } => {
+                write!(f, "pull-out lift {from:.1} -> {to:.1} m")
             }
             ReplanReason::Periodic => write!(f, "periodic"),
         }
@@ -158,6 +206,12 @@ pub fn replan_reason(
         return Some(ReplanReason::FloorMargin {
             from: pl.margin_m,
             to: now.margin_m,
+        });
+    }
+    if pl.lift_m.is_finite() && now.lift_m.is_finite() && now.lift_m > pl.lift_m + MARGIN_REPLAN_M {
+        return Some(ReplanReason::PullOutLift {
+            from: pl.lift_m,
+            to: now.lift_m,
         });
     }
     if cycles_since as f64 >= th.cycles {
@@ -458,6 +512,7 @@ mod tests {
         i1_w: 100.0,
         soc: 0.8,
         margin_m: 2.0,
+        lift_m: 0.0,
     };
 
     #[test]
@@ -473,6 +528,7 @@ mod tests {
             i1_w: 110.0,
             soc: 0.77,
             margin_m: 2.4,
+            lift_m: 0.3,
         };
         assert_eq!(replan_reason(Some(&C), &small, false, 4, &TH), None);
         assert_eq!(
@@ -516,5 +572,35 @@ mod tests {
         ));
         let m = Conditions { margin_m: 0.5, ..C };
         assert_eq!(replan_reason(Some(&C), &m, false, 0, &TH), None);
+        // A pull-out lift beyond MARGIN_REPLAN_M re-plans, and for new conditions (the higher
+        // plan is flown although it gains less).
+        let l = Conditions { lift_m: 1.5, ..C };
+        let r = replan_reason(Some(&C), &l, false, 0, &TH);
+        assert!(matches!(r, Some(ReplanReason::PullOutLift { .. })), "{r:?}");
+        assert!(!r.map(|r| r.same_conditions()).unwrap_or(true));
+    }
+
+    #[test]
+    fn a_pull_out_stop_lifts_the_plan_by_its_shortfall_and_the_lift_decays() {
+        // Predicted pull-out 4.2 m under a 4.6 m floor: lifted by 0.4 + 1 m.
+        let l = lift_after_pull_out_stop(0.0, 0.0, 100.0, 4.6, 4.2);
+        assert!((l - 1.4).abs() < 1e-9, "{l}");
+        // A second stop 60 s later adds to what is left of the first.
+        let l2 = lift_after_pull_out_stop(l, 100.0, 160.0, 4.6, 4.5);
+        let left = pull_out_lift_m(l, 100.0, 160.0);
+        assert!(left < l && left > 0.9 * l);
+        assert!((l2 - (left + 0.1 + PULL_OUT_LIFT_STEP_M)).abs() < 1e-9);
+        // Halved after the half-life, capped, never negative or NaN.
+        assert!((pull_out_lift_m(2.0, 0.0, PULL_OUT_LIFT_HALF_LIFE_S) - 1.0).abs() < 1e-9);
+        assert_eq!(
+            lift_after_pull_out_stop(7.9, 0.0, 0.0, 10.0, 0.0),
+            PULL_OUT_LIFT_MAX_M
+        );
+        assert_eq!(pull_out_lift_m(f64::NAN, 0.0, 1.0), 0.0);
+        assert_eq!(
+            lift_after_pull_out_stop(0.0, 0.0, 0.0, 4.6, f64::NAN),
+            PULL_OUT_LIFT_STEP_M
+        );
+        assert_eq!(pull_out_lift_m(3.0, 10.0, 5.0), 3.0);
     }
 }

@@ -561,6 +561,7 @@ fn a_dive_whose_pull_out_would_reach_the_floor_disengages_above_it() {
         po < floor,
         "scenario: pull-out {po} above the floor {floor}"
     );
+    let clearance0 = s.requests.last().map(|r| r.h_clearance_m);
     s.state();
     assert!(recovering(&s));
     assert!(
@@ -568,6 +569,24 @@ fn a_dive_whose_pull_out_would_reach_the_floor_disengages_above_it() {
         "{:?}",
         s.texts()
     );
+    // The cycle is planned higher: the next request's clearance carries the lift (the
+    // shortfall of the core's predicted pull-out, through the measured response, plus a
+    // metre).
+    let lift = s.core.pull_out_lift_now(s.core.flight_now(s.now()));
+    assert!(
+        lift > super::policy::PULL_OUT_LIFT_STEP_M && lift <= super::policy::PULL_OUT_LIFT_MAX_M,
+        "{lift}"
+    );
+    s.requests.clear();
+    s.fly(6.0);
+    let r = s.requests.last().expect("a re-plan for the lift");
+    if let Some(c0) = clearance0 {
+        assert!(
+            r.h_clearance_m >= c0 + lift - 0.05,
+            "{} vs {c0} + {lift}",
+            r.h_clearance_m
+        );
+    }
 }
 
 #[test]
