@@ -26,7 +26,12 @@ pub fn isa_density_kg_m3(alt_msl_m: f64) -> f64 {
 
 /// True airspeed from equivalent airspeed at `alt_msl_m` (ISA), m/s.
 pub fn tas_from_eas_mps(eas_mps: f64, alt_msl_m: f64) -> f64 {
-    eas_mps / isa_density_ratio(alt_msl_m).max(0.1).sqrt()
+    tas_from_eas_in_mps(eas_mps, isa_density_kg_m3(alt_msl_m))
+}
+
+/// True airspeed of equivalent airspeed `eas_mps` in air of density `rho_kg_m3`, m/s.
+pub fn tas_from_eas_in_mps(eas_mps: f64, rho_kg_m3: f64) -> f64 {
+    eas_mps / (rho_kg_m3 / RHO_SEA_LEVEL_KG_M3).max(0.01).sqrt()
 }
 
 /// Equivalent airspeed of true airspeed `tas_mps` in air of density `rho_kg_m3`, m/s.
@@ -50,6 +55,7 @@ mod tests {
         let eas = eas_from_tas_mps(15.0, rho);
         assert!(eas < 15.0);
         assert!((tas_from_eas_mps(eas, 1900.0) - 15.0).abs() < 1e-9);
+        assert!((tas_from_eas_in_mps(eas, rho) - 15.0).abs() < 1e-9);
         // The same dynamic pressure: rho V^2 = rho_0 EAS^2.
         assert!((rho * 15.0f64.powi(2) - 1.225 * eas * eas).abs() < 1e-9);
     }

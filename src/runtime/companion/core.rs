@@ -1342,17 +1342,16 @@ impl Companion {
     /// What the aircraft does if the companion does nothing, in the estimated wind: the
     /// autopilot's loiter at its cruise airspeed (else the airspeed it was seen flying), at the
     /// height it was seen loitering (else the current one), on its `WP_LOITER_RAD` circle.
-    /// True airspeed per equivalent airspeed in the flight's air, `sqrt(rho_0 / rho)`.
-    fn tas_per_eas(&self) -> f64 {
-        let sigma = self.v.air_density_kg_m3() / crate::physics::constants::RHO_SEA_LEVEL_KG_M3;
-        1.0 / sigma.max(0.1).sqrt()
+    /// True airspeed of an equivalent airspeed in the flight's air, m/s.
+    fn tas_mps(&self, eas_mps: f64) -> f64 {
+        crate::physics::atmosphere::tas_from_eas_in_mps(eas_mps, self.v.air_density_kg_m3())
     }
 
     /// The aircraft the planner flies: the envelope's limits, its lowest airspeed (the
     /// autopilot's, an equivalent airspeed) as the true airspeed of the flight's air.
     fn planner_aircraft(&self) -> crate::config::aircraft::AircraftFile {
         let mut a = self.envelope.aircraft_for_planner(&self.opts.aircraft);
-        a.v_min_mps *= self.tas_per_eas();
+        a.v_min_mps = self.tas_mps(a.v_min_mps);
         a
     }
 
@@ -1368,7 +1367,7 @@ impl Companion {
         let v = self
             .envelope
             .v_cruise_mps
-            .map(|v| v * self.tas_per_eas())
+            .map(|v| self.tas_mps(v))
             .or(self.loiter_seen.map(|l| l.1))?;
         let h = self.loiter_seen.map(|l| l.0).or(self.v.h_m)?;
         let (r, sign) = self

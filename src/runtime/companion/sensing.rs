@@ -161,7 +161,6 @@ impl Sensing {
             .target
             .filter(|(t, _, _)| t_s - t <= TARGET_IN_FORCE_S && t_s >= *t);
         if let Some((_, eas)) = self.airspeed {
-            let sigma = self.rho_kg_m3 / crate::physics::constants::RHO_SEA_LEVEL_KG_M3;
             self.response.add(
                 ac,
                 g_mps2,
@@ -170,7 +169,10 @@ impl Sensing {
                     t_s,
                     roll_rad,
                     pitch_rad,
-                    airspeed_mps: eas / sigma.max(0.1).sqrt(),
+                    airspeed_mps: crate::physics::atmosphere::tas_from_eas_in_mps(
+                        eas,
+                        self.rho_kg_m3,
+                    ),
                     rho_kg_m3: self.rho_kg_m3,
                     climb_mps: self.climb_mps,
                     roll_cmd_rad: cmd.map(|c| c.1),

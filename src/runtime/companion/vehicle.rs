@@ -425,15 +425,21 @@ impl VehicleState {
     /// [`Self::air_density_kg_m3`].
     pub fn true_airspeed_mps(&self) -> Option<f64> {
         let eas = self.airspeed_mps?;
-        let sigma = self.air_density_kg_m3() / crate::physics::constants::RHO_SEA_LEVEL_KG_M3;
-        Some(eas / sigma.max(0.1).sqrt())
+        Some(crate::physics::atmosphere::tas_from_eas_in_mps(
+            eas,
+            self.air_density_kg_m3(),
+        ))
     }
 
     /// The measured state the tracker needs (None while airspeed, yaw or height is missing).
     pub fn measured(&self) -> Option<super::tracker::Measured> {
+        let rho_kg_m3 = self.air_density_kg_m3();
         Some(super::tracker::Measured {
-            airspeed_mps: self.true_airspeed_mps()?,
-            rho_kg_m3: self.air_density_kg_m3(),
+            airspeed_mps: crate::physics::atmosphere::tas_from_eas_in_mps(
+                self.airspeed_mps?,
+                rho_kg_m3,
+            ),
+            rho_kg_m3,
             yaw_rad: self.yaw_rad?,
             h_m: self.h_m?,
             climb_mps: self.climb_mps,
