@@ -57,6 +57,14 @@ pub struct CycleConditions {
     pub with_wind: bool,
 }
 
+impl CycleConditions {
+    /// No sunlight: the sun below the horizon or no irradiance left after attenuation. The
+    /// cycle problem (eq. 22's `I_1 = 0`) is then the same at every such time.
+    pub fn is_dark(&self) -> bool {
+        self.sun.dir_enu[2] <= 0.0 || self.sun.irradiance_w_m2 <= 0.0
+    }
+}
+
 /// One node of a cycle trajectory, wind-aligned paper frame.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TrajPoint {

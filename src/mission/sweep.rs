@@ -138,10 +138,16 @@ fn conditions(site: &DaySite, t: f64, with_wind: bool) -> CycleConditions {
 pub const COLD_EVERY: usize = 2;
 
 /// One chain of solves through `times`: forward, each time from its neighbour (the first
-/// from the multistart, every [`COLD_EVERY`]-th also from the multistart), then, unless `Cold`, backward from the last time to the first, each
-/// from the better cycle of the next time (the last from the first time's, the day being
-/// periodic), keeping at each time the better of the two. `tick` is called once per time
-/// of each pass.
+/// from the multistart, every [`COLD_EVERY`]-th also from the multistart), then, unless
+/// `Cold`, backward from the last time to the first, each from the better cycle of the next
+/// time (the last from the first time's, the day being periodic), keeping at each time the
+/// better of the two. `tick` is called once per time of each pass.
+///
+/// The dark times ([`CycleConditions::is_dark`]) all pose one problem, so the chain keeps one
+/// best dark cycle: a dark time whose start would be a dark cycle (its neighbour is dark, or
+/// the policy is `Cold`) takes it without a solve; one next to a lit time is solved from that
+/// neighbour's cycle, a start the other dark times do not have. At the end of each pass every
+/// dark time gets the best dark cycle.
 fn chain<S: CycleSolver>(
     solver: &S,
     site: &DaySite,
@@ -150,35 +156,76 @@ fn chain<S: CycleSolver>(
     policy: WarmPolicy,
     tick: &(dyn Fn() + Sync),
 ) -> Result<Vec<CycleSummary>, MissionError> {
-    let mut best: Vec<(CycleSummary, S::Warm)> = Vec::with_capacity(times.len());
-    for (i, &t) in times.iter().enumerate() {
-        let when = conditions(site, t, with_wind);
+    let when_at = |i: usize| conditions(site, times[i], with_wind);
+    let n = times.len();
+    let mut best: Vec<(CycleSummary, S::Warm)> = Vec::with_capacity(n);
+    // Index (into `best`) of the best dark cycle so far.
+    let mut dark: Option<usize> = None;
+    let keep_dark = |best: &Vec<(CycleSummary, S::Warm)>, i: usize, dark: &mut Option<usize>| {
+        if dark.is_none_or(|j| solver.better(&best[i].0, &best[j].0)) {
+            *dark = Some(i);
+        }
+    };
+    for i in 0..n {
+        let when = when_at(i);
+        let neighbour_dark = i > 0 && when_at(i - 1).is_dark();
+        if let (true, Some(j)) = (when.is_dark(), dark) {
+            if neighbour_dark || policy == WarmPolicy::Cold {
+                best.push(best[j].clone());
+                tick();
+                continue;
+            }
+        }
         let w = match policy {
             WarmPolicy::Neighbour | WarmPolicy::NeighbourFallback => best.last().map(|b| &b.1),
             WarmPolicy::Cold => None,
         };
         let (mut sum, mut next) = solver.solve(&when, w)?;
         let fallback = policy == WarmPolicy::NeighbourFallback && !sum.converged;
-        if w.is_some() && (fallback || i % COLD_EVERY == 0) {
+        // The multistart of a dark time has run already when a dark cycle is known.
+        let cold_known = when.is_dark() && dark.is_some();
+        if w.is_some() && (fallback || (i % COLD_EVERY == 0 && !cold_known)) {
             let (cold_sum, cold_next) = solver.solve(&when, None)?;
             if solver.better(&cold_sum, &sum) {
                 (sum, next) = (cold_sum, cold_next);
             }
         }
         best.push((sum, next));
+        if when.is_dark() {
+            keep_dark(&best, i, &mut dark);
+        }
         tick();
     }
-    if policy != WarmPolicy::Cold && times.len() > 1 {
-        let n = times.len();
+    let spread_dark = |best: &mut Vec<(CycleSummary, S::Warm)>, dark: Option<usize>| {
+        if let Some(j) = dark {
+            let d = best[j].clone();
+            for (i, b) in best.iter_mut().enumerate() {
+                if i != j && when_at(i).is_dark() && solver.better(&d.0, &b.0) {
+                    *b = d.clone();
+                }
+            }
+        }
+    };
+    spread_dark(&mut best, dark);
+    if policy != WarmPolicy::Cold && n > 1 {
         for i in (0..n).rev() {
-            let when = conditions(site, times[i], with_wind);
-            let from = best[(i + 1) % n].1.clone();
+            let when = when_at(i);
+            let from_i = (i + 1) % n;
+            if when.is_dark() && when_at(from_i).is_dark() {
+                tick();
+                continue;
+            }
+            let from = best[from_i].1.clone();
             let (sum, next) = solver.solve(&when, Some(&from))?;
             if solver.better(&sum, &best[i].0) {
                 best[i] = (sum, next);
+                if when.is_dark() {
+                    keep_dark(&best, i, &mut dark);
+                }
             }
             tick();
         }
+        spread_dark(&mut best, dark);
     }
     Ok(best.into_iter().map(|b| b.0).collect())
 }
@@ -238,4 +285,106 @@ pub fn day_sweep<S: CycleSolver>(
         site: *site,
         points,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+    use super::*;
+    use crate::physics::energy::EnergyTotals;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    /// A solver whose cycle power is the warm start's plus one at dark times (a warm start
+    /// improves on itself), and the sun's elevation by day; it counts dark solves.
+    struct Counting {
+        dark_solves: AtomicUsize,
+    }
+
+    fn summary(p_w: f64) -> CycleSummary {
+        CycleSummary {
+            status: "converged".into(),
+            converged: true,
+            tf_s: 10.0,
+            energy: EnergyTotals {
+                sun_j: 10.0 * p_w,
+                thrust_j: 0.0,
+                wind_j: 0.0,
+                drag_j: 0.0,
+            },
+            p_thrust_max_w: 0.0,
+            min_clearance_m: 1.0,
+            iterations: 1,
+            solve_ms: 0.0,
+            turn_sign: 1.0,
+            trajectory: Vec::new(),
+        }
+    }
+
+    impl CycleSolver for Counting {
+        type Warm = f64;
+        fn solve(
+            &self,
+            when: &CycleConditions,
+            warm: Option<&f64>,
+        ) -> Result<(CycleSummary, f64), MissionError> {
+            let p = if when.is_dark() {
+                self.dark_solves.fetch_add(1, Ordering::SeqCst);
+                warm.copied().unwrap_or(0.0) + 1.0
+            } else {
+                when.sun.elevation_rad().to_degrees()
+            };
+            Ok((summary(p), p))
+        }
+    }
+
+    #[test]
+    fn dark_times_share_one_cycle_and_are_solved_only_next_to_lit_ones() {
+        let site = DaySite {
+            lat_deg: 45.0,
+            day: 180.0,
+            attenuation: 1.0,
+            wind_from_rad: 0.0,
+        };
+        let times = times_of_day(1.0).unwrap();
+        let dark: Vec<bool> = times
+            .iter()
+            .map(|&t| conditions(&site, t, true).is_dark())
+            .collect();
+        let n_dark = dark.iter().filter(|d| **d).count();
+        assert!((6..=12).contains(&n_dark), "{n_dark} dark hours");
+        let s = Counting {
+            dark_solves: AtomicUsize::new(0),
+        };
+        let sweep = day_sweep(&s, &site, &times, false, WarmPolicy::Neighbour, &|| {}).unwrap();
+        // Solved: the first dark time cold, the one after sunset from its lit neighbour (the
+        // forward pass), the one before sunrise from its lit neighbour (the backward pass).
+        assert_eq!(s.dark_solves.load(Ordering::SeqCst), 3);
+        let dark_p: Vec<f64> = sweep
+            .points
+            .iter()
+            .zip(&dark)
+            .filter(|(_, d)| **d)
+            .map(|(p, _)| p.ds.p_sp_w())
+            .collect();
+        let best = dark_p.iter().copied().fold(f64::MIN, f64::max);
+        assert!(
+            dark_p.iter().all(|p| (p - best).abs() < 1e-12),
+            "{dark_p:?}"
+        );
+        // The best dark cycle came from a lit neighbour's start (elevation + 1), not the cold 1.
+        assert!(best > 1.0, "{best}");
+        let lit_ok = sweep
+            .points
+            .iter()
+            .zip(&dark)
+            .filter(|(_, d)| !**d)
+            .all(|(p, _)| (p.ds.p_sp_w() - p.sun_elevation_deg).abs() < 1e-9);
+        assert!(lit_ok);
+        // The cold policy solves one dark time only.
+        let c = Counting {
+            dark_solves: AtomicUsize::new(0),
+        };
+        day_sweep(&c, &site, &times, false, WarmPolicy::Cold, &|| {}).unwrap();
+        assert_eq!(c.dark_solves.load(Ordering::SeqCst), 1);
+    }
 }
