@@ -282,7 +282,7 @@ fn solve_cold(
     }
     let seeds = match atlas {
         Some(path) => match Atlas::load(path, &problem.model.aircraft, problem.ocp.nodes) {
-            Ok(at) => at.nearest(problem, dynsoar::optim::ATLAS_SEEDS),
+            Ok(at) => at.starts(problem, dynsoar::optim::ATLAS_SEEDS),
             Err(e) => {
                 eprintln!("warning: {e}; solving without it");
                 Vec::new()

@@ -201,6 +201,27 @@ fn pool(threads: usize) -> anyhow::Result<rayon::ThreadPool> {
         .context("thread pool")
 }
 
+/// `f` over `items` on `threads` plain threads, results in order. The cases of the bench
+/// run this way rather than on a rayon pool: a rayon worker that waits for a solve's own
+/// pool runs other cases meanwhile, which would charge their time to the waiting case.
+fn on_threads<T: Sync, R: Send>(threads: usize, items: &[T], f: impl Fn(&T) -> R + Sync) -> Vec<R> {
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let out: std::sync::Mutex<Vec<(usize, R)>> = std::sync::Mutex::new(Vec::new());
+    std::thread::scope(|sc| {
+        for _ in 0..threads.clamp(1, items.len().max(1)) {
+            sc.spawn(|| loop {
+                let i = next.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+                let Some(item) = items.get(i) else { break };
+                let r = f(item);
+                out.lock().unwrap_or_else(|e| e.into_inner()).push((i, r));
+            });
+        }
+    });
+    let mut v = out.into_inner().unwrap_or_else(|e| e.into_inner());
+    v.sort_by_key(|x| x.0);
+    v.into_iter().map(|x| x.1).collect()
+}
+
 fn read_data(p: &Path) -> anyhow::Result<BestKnownFile> {
     let text =
         std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?;
@@ -663,25 +684,19 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
         );
     }
     let cases = selected(&a.sel);
-    let pool = pool(a.sel.threads)?;
     let pb = bar(cases.len() as u64, "production path");
-    let rows: Vec<BenchRow> = pool.install(|| {
-        cases
-            .par_iter()
-            .map(|c| {
-                let t = Instant::now();
-                let e = data.cases.iter().find(|e| e.condition == *c);
-                let (ds, no_ds) = match c.settings {
-                    SettingsKind::Paper => {
-                        let p = c.problem(&ac.aircraft(), &comp);
-                        (production_paper(&p), production_paper(&p.without_wind()))
-                    }
-                    SettingsKind::Companion => production_companion(c, &ac, &comp, &file),
-                };
-                pb.inc(1);
-                row(c, e, ds, no_ds, t.elapsed().as_secs_f64())
-            })
-            .collect()
+    let rows: Vec<BenchRow> = on_threads(a.sel.threads, &cases, |c| {
+        let t = Instant::now();
+        let e = data.cases.iter().find(|e| e.condition == *c);
+        let (ds, no_ds) = match c.settings {
+            SettingsKind::Paper => {
+                let p = c.problem(&ac.aircraft(), &comp);
+                (production_paper(&p), production_paper(&p.without_wind()))
+            }
+            SettingsKind::Companion => production_companion(c, &ac, &comp, &file),
+        };
+        pb.inc(1);
+        row(c, e, ds, no_ds, t.elapsed().as_secs_f64())
     });
     pb.finish_and_clear();
     let day_rows: Vec<BenchRow> = if !a.no_day_sweep && cases.iter().any(|c| c.group == "day180") {

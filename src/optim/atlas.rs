@@ -96,6 +96,12 @@ impl Key {
             .sqrt()
     }
 
+    /// The features divided by their scales ([`FEATURE_SCALE`]).
+    fn scaled(&self) -> [f64; 6] {
+        let f = self.features();
+        std::array::from_fn(|i| f[i] / FEATURE_SCALE[i])
+    }
+
     fn is_finite(&self) -> bool {
         self.features().iter().all(|v| v.is_finite())
     }
@@ -419,27 +425,8 @@ impl Atlas {
             return Vec::new();
         }
         let key = Key::of(problem);
-        let mut d: Vec<(f64, Symmetry, &Entry)> = self
-            .entries
-            .iter()
-            .map(|e| {
-                e.key
-                    .symmetries_to(&key)
-                    .into_iter()
-                    // Ties go to the simpler map.
-                    .map(|s| {
-                        let ops = u8::from(s.mirror) + u8::from(s.turn_rad != 0.0);
-                        (key.distance(&e.key.mapped(&s)) + 1e-9 * f64::from(ops), s)
-                    })
-                    .min_by(|a, b| a.0.total_cmp(&b.0))
-                    .map_or((f64::INFINITY, Symmetry::IDENTITY, e), |(dist, s)| {
-                        (dist, s, e)
-                    })
-            })
-            .collect();
-        d.sort_by(|a, b| a.0.total_cmp(&b.0));
-        d.into_iter()
-            .filter(|(dist, _, _)| *dist <= MAX_SEED_DISTANCE)
+        self.images_near(&key)
+            .into_iter()
             .take(k)
             .map(|(dist, sym, e)| {
                 let (cycle, _) = sym.cycle(&e.cycle());
@@ -455,6 +442,134 @@ impl Atlas {
             })
             .collect()
     }
+}
+
+impl Atlas {
+    /// The entries' nearest images to `key`, nearest first, within [`MAX_SEED_DISTANCE`].
+    fn images_near(&self, key: &Key) -> Vec<(f64, Symmetry, &Entry)> {
+        let mut d: Vec<(f64, Symmetry, &Entry)> = self
+            .entries
+            .iter()
+            .filter_map(|e| {
+                e.key
+                    .symmetries_to(key)
+                    .into_iter()
+                    .map(|s| {
+                        let ops = u8::from(s.mirror) + u8::from(s.turn_rad != 0.0);
+                        (key.distance(&e.key.mapped(&s)) + 1e-9 * f64::from(ops), s)
+                    })
+                    .min_by(|a, b| a.0.total_cmp(&b.0))
+                    .map(|(dist, s)| (dist, s, e))
+            })
+            .filter(|(dist, _, _)| *dist <= MAX_SEED_DISTANCE)
+            .collect();
+        d.sort_by(|a, b| a.0.total_cmp(&b.0));
+        d
+    }
+
+    /// A cycle blended from the images nearest to the problem's conditions, bracketing
+    /// them: starting from the nearest image, up to [`BLEND_STEPS`] times, of the next
+    /// [`INTERPOLATION_CANDIDATES`] nearest images of the same turn sense and a `t_f` within a
+    /// factor 1.5 the one whose segment from the current point passes closest to the
+    /// conditions (in the key's scaled features), with the conditions' projection strictly
+    /// inside it and closer than the current point; the current cycle becomes the blend at
+    /// that projection (states, controls and `t_f` linearly: the cycles start at the same
+    /// heading and share the atlas's `M`). One step per direction of the grid: a condition
+    /// between grid hours and grid wind speeds takes two. `None` when no image brackets the
+    /// conditions, or the atlas does not serve the problem.
+    pub fn interpolated(&self, problem: &CycleProblem) -> Option<Seed> {
+        if !self.serves(problem) {
+            return None;
+        }
+        let ft = Key::of(problem).scaled();
+        let near = self.images_near(&Key::of(problem));
+        let (d0, sa, a) = near.first()?;
+        let (mut cur, _) = sa.cycle(&a.cycle());
+        let mut fc = a.key.mapped(sa).scaled();
+        let mut dist = *d0;
+        let mut parts = vec![format!("{:.0}", a.tf_s)];
+        for _ in 0..BLEND_STEPS {
+            let mut best: Option<(f64, f64, CycleSolution, [f64; 6], f64)> = None;
+            for (_, sb, b) in near.iter().skip(1).take(INTERPOLATION_CANDIDATES) {
+                let (cb, _) = sb.cycle(&b.cycle());
+                let ratio = cb.tf_s / cur.tf_s;
+                if cb.turn_sign != cur.turn_sign
+                    || cb.controls.len() != cur.controls.len()
+                    || !(1.0 / 1.5..=1.5).contains(&ratio)
+                {
+                    continue;
+                }
+                let fb = b.key.mapped(sb).scaled();
+                let ab: [f64; 6] = std::array::from_fn(|i| fb[i] - fc[i]);
+                let len2: f64 = ab.iter().map(|v| v * v).sum();
+                if len2 < 1e-12 {
+                    continue;
+                }
+                let t = (0..6).map(|i| (ft[i] - fc[i]) * ab[i]).sum::<f64>() / len2;
+                if !(0.05..=0.95).contains(&t) {
+                    continue;
+                }
+                let at: [f64; 6] = std::array::from_fn(|i| fc[i] + t * ab[i]);
+                let perp = (0..6).map(|i| (ft[i] - at[i]).powi(2)).sum::<f64>().sqrt();
+                if perp < dist - 1e-9 && best.as_ref().is_none_or(|x| perp < x.0) {
+                    best = Some((perp, t, cb, at, b.tf_s));
+                }
+            }
+            let Some((perp, t, cb, at, tf_b)) = best else {
+                break;
+            };
+            cur = blend(&cur, &cb, t);
+            fc = at;
+            dist = perp;
+            parts.push(format!("{tf_b:.0} ({t:.2})"));
+        }
+        if parts.len() < 2 {
+            return None;
+        }
+        Some(Seed {
+            label: format!("atlas blend {} s d {dist:.2}", parts.join(" + ")),
+            cycle: cur,
+        })
+    }
+
+    /// The starts this atlas gives a solve of `problem`: the `k` nearest images
+    /// ([`Atlas::nearest`]) and, when `k > 0`, the blend of [`Atlas::interpolated`].
+    pub fn starts(&self, problem: &CycleProblem, k: usize) -> Vec<Seed> {
+        let mut out = self.nearest(problem, k);
+        if k > 0 {
+            out.extend(self.interpolated(problem));
+        }
+        out
+    }
+}
+
+/// How many of the next nearest images [`Atlas::interpolated`] tries as the far end.
+pub const INTERPOLATION_CANDIDATES: usize = 8;
+
+/// Blend steps of [`Atlas::interpolated`] (grid directions bridged).
+pub const BLEND_STEPS: usize = 2;
+
+/// `(1 - t) a + t b` node by node (same `M` and sense), `t_f` blended too; the result has
+/// no multipliers.
+fn blend(a: &CycleSolution, b: &CycleSolution, t: f64) -> CycleSolution {
+    let mix = |x: f64, y: f64| (1.0 - t) * x + t * y;
+    let mut c = a.clone();
+    c.tf_s = mix(a.tf_s, b.tf_s);
+    let m = c.controls.len();
+    c.t_s = (0..=m).map(|k| c.tf_s * k as f64 / m as f64).collect();
+    for (x, y) in c.states.iter_mut().zip(&b.states) {
+        let (xa, ya) = (x.to_array(), y.to_array());
+        *x = State::from_array(std::array::from_fn(|i| mix(xa[i], ya[i])));
+    }
+    for (u, w) in c.controls.iter_mut().zip(&b.controls) {
+        u.mu_rad = mix(u.mu_rad, w.mu_rad);
+        u.cl = mix(u.cl, w.cl);
+        u.thrust_n = mix(u.thrust_n, w.thrust_n);
+    }
+    c.avg_net_power_w = mix(a.avg_net_power_w, b.avg_net_power_w);
+    c.multipliers = Multipliers::default();
+    c.starts = Vec::new();
+    c
 }
 
 /// The atlases shipped under `params/atlas/` (file name, text), compiled in.
@@ -484,11 +599,11 @@ pub fn builtin_for(problem: &CycleProblem) -> Option<&'static Atlas> {
         .find(|a| a.serves(problem) && !a.entries.is_empty())
 }
 
-/// The `k` nearest entries of the shipped atlas that serves `problem` ([`builtin_for`],
-/// [`Atlas::nearest`]) as starts; none when no shipped atlas serves it.
+/// The starts of the shipped atlas that serves `problem` ([`builtin_for`], [`Atlas::starts`]:
+/// the `k` nearest entries and a blend); none when no shipped atlas serves it.
 pub fn builtin_seeds(problem: &CycleProblem, k: usize) -> Vec<Seed> {
     builtin_for(problem)
-        .map(|a| a.nearest(problem, k))
+        .map(|a| a.starts(problem, k))
         .unwrap_or_default()
 }
 
@@ -599,5 +714,69 @@ mod tests {
                 assert!(seeds.is_empty() || !seeds[0].label.contains("turned"));
             }
         }
+    }
+
+    #[test]
+    fn a_condition_between_two_entries_gets_their_blend_and_one_outside_does_not() {
+        use crate::physics::wind::{WindField, WindProfile};
+        let ac = Aircraft::paper();
+        let mut ocp = super::super::OcpSettings::for_aircraft(&ac);
+        ocp.nodes = 30;
+        let sun = crate::physics::sun::paper_sun(45.0, 180.0, 18.0);
+        let problem = |v: f64| {
+            let wind = WindField::new(WindProfile::PowerLaw {
+                v_ref_mps: v,
+                h_ref_m: 20.0,
+                exponent: 0.25,
+            });
+            super::super::problem_with_sun(ac, wind, &sun, 1.0, ocp.clone())
+        };
+        let sqp = super::super::SqpSettings {
+            multistart: false,
+            ..Default::default()
+        };
+        let mut atlas = Atlas::new(&ac, 30, BuildInfo::default());
+        let mut sols = Vec::new();
+        for v in [6.0, 10.0] {
+            let p = problem(v);
+            let sol = super::super::solve_cycle(&p, &sqp, None).unwrap();
+            assert!(sol.converged);
+            atlas.entries.push(Entry::from_solution(Key::of(&p), &sol));
+            sols.push(sol);
+        }
+        assert_eq!(sols[0].turn_sign, sols[1].turn_sign);
+        // A quarter of the way from 6 to 10 m/s (the mirror images are as near, and each
+        // bracket is tried from the nearest image).
+        let seed = atlas.interpolated(&problem(7.0)).expect("a blend");
+        assert!(seed.label.contains("blend"), "{}", seed.label);
+        let c = &seed.cycle;
+        let (a, b) = (sols[0].tf_s, sols[1].tf_s);
+        assert!(
+            c.tf_s >= a.min(b) - 1e-6 && c.tf_s <= a.max(b) + 1e-6,
+            "{} between {a} and {b}",
+            c.tf_s
+        );
+        let t = (c.tf_s - a) / (b - a);
+        if (b - a).abs() > 0.1 {
+            assert!((t - 0.25).abs() < 0.05, "blend weight {t}");
+        }
+        assert_eq!(c.states.len(), 31);
+        assert_eq!(c.controls.len(), 30);
+        assert!(c.multipliers.eq.is_empty());
+        let tw = 0.25;
+        let h = (1.0 - tw) * sols[0].states[5].h_m + tw * sols[1].states[5].h_m;
+        assert!(
+            (c.states[5].h_m - h).abs() < 1e-3,
+            "{} against {h}",
+            c.states[5].h_m
+        );
+        // It is among the atlas's starts, after the nearest entries.
+        let st = atlas.starts(&problem(7.0), 1);
+        assert_eq!(st.len(), 2);
+        assert!(st[1].label.contains("blend"));
+        assert_eq!(atlas.starts(&problem(7.0), 0).len(), 0);
+        // Outside the two entries' wind speeds nothing brackets the conditions.
+        assert!(atlas.interpolated(&problem(12.0)).is_none());
+        assert!(atlas.interpolated(&problem(5.0)).is_none());
     }
 }

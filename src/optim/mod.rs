@@ -555,12 +555,14 @@ pub enum OptimError {
     Backend(String),
 }
 
-/// Atlas entries a cold multistart starts from (the nearest ones).
-pub const ATLAS_SEEDS: usize = 3;
+/// Atlas entries a cold multistart starts from (the nearest ones; [`atlas::Atlas::starts`]
+/// adds their blend). Entries a few grid steps away still hold basins the circles miss, and
+/// each costs one warm solve at full `M`.
+pub const ATLAS_SEEDS: usize = 8;
 
-/// Atlas entries a warm-started solve also starts from (the nearest one): a neighbour's
-/// cycle (the previous time of a day sweep) can hold the solve in a basin the atlas knows to
-/// be worse.
+/// Atlas entries a warm-started solve also starts from (the nearest one, and the blend): a
+/// neighbour's cycle (the previous time of a day sweep) can hold the solve in a basin the
+/// atlas knows to be worse.
 pub const ATLAS_SEEDS_WARM: usize = 1;
 
 /// Solve one periodic cycle. `warm`: a previous solution (possibly for slightly different

@@ -261,13 +261,19 @@ pub fn solve(req: PlanRequest) -> PlanOutcome {
     solve_with_atlas(req, atlas)
 }
 
+/// Atlas entries a cold plan (the first, or a full search) starts from, besides their blend:
+/// the nearest few are each a different basin, and a plan that misses the best one flies a
+/// poorer cycle for as long as it is kept.
+pub const COLD_ATLAS_SEEDS: usize = 5;
+
 /// Solve (blocking): the DS cycle, and, when asked, the no-wind comparison with the time
 /// left. Only converged solutions count.
 ///
 /// A re-plan (a warm start given) starts from the plan being flown AND from the atlas entry
 /// nearest to the new conditions, in parallel, and keeps the better; when neither converges,
 /// the cold multistart follows within the same deadline. A first plan, and a re-plan with
-/// [`PlanRequest::full_search`], runs the cold multistart with the atlas's nearest entries
+/// [`PlanRequest::full_search`], runs the cold multistart with the atlas's
+/// [`COLD_ATLAS_SEEDS`] nearest entries and their blend
 /// (and the warm start, when there is one) among its starts: warm starts follow their own
 /// basin, which a change of conditions can turn into a poor one. An atlas that does not
 /// serve the problem (another aircraft or `M`) contributes nothing. When the no-wind
@@ -281,7 +287,10 @@ pub fn solve_with_atlas(req: PlanRequest, atlas: Option<&Atlas>) -> PlanOutcome 
         deadline: Some(req.deadline),
         ..SqpSettings::default()
     };
+    // The nearest entries, and for the cold solves more of them and a blend of the entries
+    // around the conditions ([`Atlas::starts`]).
     let near = |k: usize| atlas.map(|a| a.nearest(&prob, k)).unwrap_or_default();
+    let around = |k: usize| atlas.map(|a| a.starts(&prob, k)).unwrap_or_default();
     let cold = StartStrategy::cold(prob.ocp.nodes);
     let flown = |w: &Warm| Seed {
         label: "flown plan".into(),
@@ -290,7 +299,7 @@ pub fn solve_with_atlas(req: PlanRequest, atlas: Option<&Atlas>) -> PlanOutcome 
     let res = match req.warm.as_ref() {
         Some(w) if req.full_search => {
             let mut seeds = vec![flown(w)];
-            seeds.extend(near(2));
+            seeds.extend(around(COLD_ATLAS_SEEDS));
             solve_with_starts(&prob, &sqp, &cold, &seeds)
         }
         Some(w) => {
@@ -298,12 +307,12 @@ pub fn solve_with_atlas(req: PlanRequest, atlas: Option<&Atlas>) -> PlanOutcome 
             seeds.extend(near(1));
             let r = solve_with_starts(&prob, &sqp, &StartStrategy::seeds_only(), &seeds);
             if !matches!(&r, Ok(s) if s.converged) && Instant::now() < req.deadline {
-                solve_with_starts(&prob, &sqp, &cold, &near(2))
+                solve_with_starts(&prob, &sqp, &cold, &around(COLD_ATLAS_SEEDS))
             } else {
                 r
             }
         }
-        None => solve_with_starts(&prob, &sqp, &cold, &near(2)),
+        None => solve_with_starts(&prob, &sqp, &cold, &around(COLD_ATLAS_SEEDS)),
     };
     let mut message = String::new();
     let (mut plan, mut warm_out) = match res {
