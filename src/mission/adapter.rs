@@ -5,6 +5,7 @@
 use crate::mission::cycle::{
     CycleConditions, CycleSolver, CycleSummary, MissionError, Scenario, TrajPoint,
 };
+use crate::optim::atlas::Key;
 use crate::optim::{
     problem_with_sun, solve_cycle, CycleProblem, CycleSolution, Objective, OcpSettings, SqpSettings,
 };
@@ -134,6 +135,23 @@ impl CycleSolver for OptimSolver {
         Ok((summarise(&sol), sol))
     }
 
+    /// The map of [`crate::optim::symmetry`] whose image of `from`'s problem is `to`'s (the
+    /// atlas key's features within 1e-6 scaled units), applied to `warm`.
+    fn image(
+        &self,
+        warm: &CycleSolution,
+        from: &CycleConditions,
+        to: &CycleConditions,
+    ) -> Option<CycleSolution> {
+        let kf = Key::of(&self.problem(from));
+        let kt = Key::of(&self.problem(to));
+        kf.symmetries_to(&kt)
+            .into_iter()
+            .filter(|s| !s.is_identity())
+            .find(|s| kt.distance(&kf.mapped(s)) < 1e-6)
+            .map(|s| s.cycle(warm).0)
+    }
+
     /// Converged first, then the objective the solver maximises (`E_sp` for eq. 32).
     fn better(&self, a: &CycleSummary, b: &CycleSummary) -> bool {
         match (a.converged, b.converged) {
@@ -144,5 +162,57 @@ impl CycleSolver for OptimSolver {
                 Objective::AvgPower => a.p_sp_w() > b.p_sp_w(),
             },
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+    use super::*;
+    use crate::config::{aircraft, environment};
+    use crate::mission::cycle::SolveSettings;
+    use crate::optim::search::reintegrate;
+    use crate::physics::sun::paper_sun;
+
+    fn solver(wind_from_deg: f64) -> OptimSolver {
+        let mut env = environment::load_or_default(None).unwrap();
+        env.wind.from_deg = wind_from_deg;
+        let sc = Scenario {
+            aircraft: aircraft::load_or_default(None).unwrap(),
+            env,
+            solve: SolveSettings {
+                nodes: Some(30),
+                ..SolveSettings::default()
+            },
+        };
+        OptimSolver::new(&sc).unwrap()
+    }
+
+    fn at(t: f64, with_wind: bool) -> CycleConditions {
+        CycleConditions {
+            solar_time_h: t,
+            sun: paper_sun(45.0, 180.0, t),
+            with_wind,
+        }
+    }
+
+    #[test]
+    fn the_evening_is_the_mirror_image_of_the_morning_in_a_wind_along_the_meridian() {
+        let s = solver(0.0);
+        let (morning, evening) = (at(7.0, true), at(17.0, true));
+        let (_, cycle) = s.solve(&morning, None).unwrap();
+        let img = s.image(&cycle, &morning, &evening).expect("a mirror image");
+        assert_eq!(img.turn_sign, -cycle.turn_sign);
+        // The image flies the same power in the evening problem.
+        let own = reintegrate(&s.problem(&morning), &cycle, 4).avg_net_power_w;
+        let mapped = reintegrate(&s.problem(&evening), &img, 4).avg_net_power_w;
+        assert!((own - mapped).abs() < 0.5, "{own} W against {mapped} W");
+        // Not an image of another hour, and in a wind across the meridian no image at all.
+        assert!(s.image(&cycle, &morning, &at(16.0, true)).is_none());
+        let across = solver(90.0);
+        assert!(across.image(&cycle, &morning, &evening).is_none());
+        // Without wind any sun of the same elevation is a turned image.
+        let (_, calm) = across.solve(&at(7.0, false), None).unwrap();
+        assert!(across.image(&calm, &at(7.0, false), &at(17.0, false)).is_some());
     }
 }

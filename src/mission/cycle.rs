@@ -188,6 +188,19 @@ pub trait CycleSolver: Sync {
         warm: Option<&Self::Warm>,
     ) -> Result<(CycleSummary, Self::Warm), MissionError>;
 
+    /// `warm`, a cycle for `from`, carried onto a cycle for `to` when a symmetry of the
+    /// cycle problem maps the one onto the other (the morning and evening suns of a wind
+    /// along the meridian are mirror images; in calm air every sun of the same elevation is
+    /// a turned image); `None` when none does, the default.
+    fn image(
+        &self,
+        _warm: &Self::Warm,
+        _from: &CycleConditions,
+        _to: &CycleConditions,
+    ) -> Option<Self::Warm> {
+        None
+    }
+
     /// Whether cycle `a` is better than `b` for the same conditions: converged before not
     /// converged, then the larger net power `E_sp / t_f`.
     fn better(&self, a: &CycleSummary, b: &CycleSummary) -> bool {

@@ -1,6 +1,7 @@
 //! The day sweep (section 4.3.1, Figs. 17-18): optimal cycles at a set of solar times of one
 //! day, with and without dynamic soaring, each warm-started from its neighbour in both
-//! directions through the day, the better cycle kept at each time.
+//! directions through the day and from its symmetric images, the better cycle kept at each
+//! time.
 
 use crate::mission::budget::{size_from_table, PowerTable, Sizing};
 use crate::mission::cycle::{CycleConditions, CycleSolver, CycleSummary, MissionError};
@@ -141,7 +142,11 @@ pub const COLD_EVERY: usize = 2;
 /// from the multistart, every [`COLD_EVERY`]-th also from the multistart), then, unless
 /// `Cold`, backward from the last time to the first, each from the better cycle of the next
 /// time (the last from the first time's, the day being periodic), keeping at each time the
-/// better of the two. `tick` is called once per time of each pass.
+/// better of the two. Last, each lit time is solved once more from the image of another
+/// time's cycle when a symmetry of the problem maps that time's problem onto its own
+/// ([`CycleSolver::image`]: on a day with the wind along the meridian the morning and evening
+/// suns are mirror images, and without wind every sun of the same elevation is a turned
+/// image), keeping the better. `tick` is called once per time of each pass.
 ///
 /// The dark times ([`CycleConditions::is_dark`]) all pose one problem, so the chain keeps one
 /// best dark cycle: a dark time whose start would be a dark cycle (its neighbour is dark, or
@@ -227,15 +232,39 @@ fn chain<S: CycleSolver>(
         }
         spread_dark(&mut best, dark);
     }
+    // The images: each lit time once more from the cycle of another time whose problem a
+    // symmetry maps onto its own (the evening from the morning, say), when there is one.
+    if n > 1 {
+        for i in 0..n {
+            let when = when_at(i);
+            let image = (!when.is_dark())
+                .then(|| {
+                    (0..n)
+                        .filter(|&j| j != i && !when_at(j).is_dark())
+                        .find_map(|j| solver.image(&best[j].1, &when_at(j), &when))
+                })
+                .flatten();
+            if let Some(w) = image {
+                let (sum, next) = solver.solve(&when, Some(&w))?;
+                if solver.better(&sum, &best[i].0) {
+                    best[i] = (sum, next);
+                }
+            }
+            tick();
+        }
+    }
     Ok(best.into_iter().map(|b| b.0).collect())
 }
 
-/// Solves a sweep of `times` runs per chain (both passes unless `Cold`), for progress bars.
+/// Ticks of a sweep of `times` per chain (the forward pass, the backward one unless `Cold`,
+/// the images' pass), for progress bars.
 pub fn solves_per_chain(times: usize, policy: WarmPolicy) -> usize {
-    if policy == WarmPolicy::Cold || times < 2 {
+    if times < 2 {
         times
-    } else {
+    } else if policy == WarmPolicy::Cold {
         2 * times
+    } else {
+        3 * times
     }
 }
 
@@ -300,6 +329,17 @@ mod tests {
         dark_solves: AtomicUsize,
     }
 
+    /// Day 180 at 45 deg N, wind from the north, whole hours.
+    fn paper_day() -> (DaySite, Vec<f64>) {
+        let site = DaySite {
+            lat_deg: 45.0,
+            day: 180.0,
+            attenuation: 1.0,
+            wind_from_rad: 0.0,
+        };
+        (site, times_of_day(1.0).unwrap())
+    }
+
     fn summary(p_w: f64) -> CycleSummary {
         CycleSummary {
             status: "converged".into(),
@@ -339,13 +379,7 @@ mod tests {
 
     #[test]
     fn dark_times_share_one_cycle_and_are_solved_only_next_to_lit_ones() {
-        let site = DaySite {
-            lat_deg: 45.0,
-            day: 180.0,
-            attenuation: 1.0,
-            wind_from_rad: 0.0,
-        };
-        let times = times_of_day(1.0).unwrap();
+        let (site, times) = paper_day();
         let dark: Vec<bool> = times
             .iter()
             .map(|&t| conditions(&site, t, true).is_dark())
@@ -386,5 +420,60 @@ mod tests {
         };
         day_sweep(&c, &site, &times, false, WarmPolicy::Cold, &|| {}).unwrap();
         assert_eq!(c.dark_solves.load(Ordering::SeqCst), 1);
+    }
+
+    /// Lit cycles worth the sun's elevation, or 10 W more from a mirrored start; the times
+    /// `t` and `24 - t` are each other's images.
+    struct Mirrored;
+
+    impl CycleSolver for Mirrored {
+        type Warm = (f64, bool);
+        fn solve(
+            &self,
+            when: &CycleConditions,
+            warm: Option<&(f64, bool)>,
+        ) -> Result<(CycleSummary, (f64, bool)), MissionError> {
+            let bonus = if warm.is_some_and(|w| w.1) { 10.0 } else { 0.0 };
+            let p = when.sun.elevation_rad().to_degrees() + bonus;
+            Ok((summary(p), (p, false)))
+        }
+        fn image(
+            &self,
+            warm: &(f64, bool),
+            from: &CycleConditions,
+            to: &CycleConditions,
+        ) -> Option<(f64, bool)> {
+            ((from.solar_time_h + to.solar_time_h - 24.0).abs() < 1e-9).then_some((warm.0, true))
+        }
+    }
+
+    #[test]
+    fn each_lit_time_is_solved_again_from_its_image() {
+        let (site, times) = paper_day();
+        let ticks = AtomicUsize::new(0);
+        let tick = || {
+            ticks.fetch_add(1, Ordering::SeqCst);
+        };
+        let sweep = day_sweep(
+            &Mirrored,
+            &site,
+            &times,
+            false,
+            WarmPolicy::Neighbour,
+            &tick,
+        )
+        .unwrap();
+        assert_eq!(
+            ticks.load(Ordering::SeqCst),
+            solves_per_chain(times.len(), WarmPolicy::Neighbour)
+        );
+        for p in &sweep.points {
+            if p.sun_elevation_deg <= 0.0 {
+                continue;
+            }
+            let gain = p.ds.p_sp_w() - p.sun_elevation_deg;
+            let expect = if p.solar_time_h == 12.0 { 0.0 } else { 10.0 };
+            assert!((gain - expect).abs() < 1e-9, "{} h: {gain}", p.solar_time_h);
+        }
     }
 }
