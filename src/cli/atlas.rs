@@ -136,7 +136,7 @@ fn grid(s: AtlasSettings) -> Vec<Condition> {
     let (hours, dirs, speeds, exps): (&[f64], &[f64], &[f64], &[f64]) = match s {
         AtlasSettings::Paper => (
             &[5.5, 6.5, 7.5, 9.5, 12.5, 15.5, 16.5, 17.5, 18.5, 19.5],
-            &[0.0, 180.0],
+            &[0.0, 90.0, 180.0, 270.0],
             &[0.0, 6.1, 9.7],
             &[0.22],
         ),
@@ -155,8 +155,9 @@ fn grid(s: AtlasSettings) -> Vec<Condition> {
         for &wind_from_deg in ds {
             for (ei, &exponent) in exps.iter().enumerate() {
                 for &v20_mps in speeds {
-                    // Calm air has no exponent: one calm condition per sun.
-                    if v20_mps == 0.0 && ei > 0 {
+                    // Calm air has no exponent and no wind axis: calm conditions for the
+                    // winds from the north and the south only (the others' are turned images).
+                    if v20_mps == 0.0 && (ei > 0 || wind_from_deg % 180.0 != 0.0) {
                         continue;
                     }
                     out.push(Condition {
