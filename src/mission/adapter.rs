@@ -6,6 +6,7 @@ use crate::mission::cycle::{
     CycleConditions, CycleSolver, CycleSummary, MissionError, Scenario, TrajPoint,
 };
 use crate::optim::atlas::Key;
+use crate::optim::starts::{solve_with_starts, Seed, StartStrategy};
 use crate::optim::{
     problem_with_sun, solve_cycle, CycleProblem, CycleSolution, Objective, OcpSettings, SqpSettings,
 };
@@ -67,6 +68,15 @@ impl OptimSolver {
         &self.ocp
     }
 
+    /// The settings of one solve: the mission's, with the deadline of its time limit.
+    fn sqp_for_solve(&self) -> SqpSettings {
+        let mut sqp = self.sqp.clone();
+        if let Some(t) = self.scenario.solve.time_limit_s {
+            sqp.deadline = Some(std::time::Instant::now() + std::time::Duration::from_secs_f64(t));
+        }
+        sqp
+    }
+
     /// The cycle problem for `when`.
     pub fn problem(&self, when: &CycleConditions) -> CycleProblem {
         // The sun of `when` is already attenuated.
@@ -126,11 +136,25 @@ impl CycleSolver for OptimSolver {
         warm: Option<&CycleSolution>,
     ) -> Result<(CycleSummary, CycleSolution), MissionError> {
         let problem = self.problem(when);
-        let mut sqp = self.sqp.clone();
-        if let Some(t) = self.scenario.solve.time_limit_s {
-            sqp.deadline = Some(std::time::Instant::now() + std::time::Duration::from_secs_f64(t));
-        }
+        let sqp = self.sqp_for_solve();
         let sol = solve_cycle(&problem, &sqp, warm)
+            .map_err(|e| MissionError::Optimiser(e.to_string()))?;
+        Ok((summarise(&sol), sol))
+    }
+
+    /// The one start `warm` ([`crate::optim::starts::StartStrategy::seeds_only`]).
+    fn solve_from(
+        &self,
+        when: &CycleConditions,
+        warm: &CycleSolution,
+    ) -> Result<(CycleSummary, CycleSolution), MissionError> {
+        let problem = self.problem(when);
+        let sqp = self.sqp_for_solve();
+        let seeds = [Seed {
+            label: "neighbour".into(),
+            cycle: warm.clone(),
+        }];
+        let sol = solve_with_starts(&problem, &sqp, &StartStrategy::seeds_only(), &seeds)
             .map_err(|e| MissionError::Optimiser(e.to_string()))?;
         Ok((summarise(&sol), sol))
     }

@@ -188,6 +188,17 @@ pub trait CycleSolver: Sync {
         warm: Option<&Self::Warm>,
     ) -> Result<(CycleSummary, Self::Warm), MissionError>;
 
+    /// Solve `when` from `warm` alone, without the other starts [`Self::solve`] adds (the
+    /// atlas's nearest entries, say): the sweep's later passes, whose other starts its first
+    /// pass has tried at the same time already. The default is [`Self::solve`].
+    fn solve_from(
+        &self,
+        when: &CycleConditions,
+        warm: &Self::Warm,
+    ) -> Result<(CycleSummary, Self::Warm), MissionError> {
+        self.solve(when, Some(warm))
+    }
+
     /// `warm`, a cycle for `from`, carried onto a cycle for `to` when a symmetry of the
     /// cycle problem maps the one onto the other (the morning and evening suns of a wind
     /// along the meridian are mirror images; in calm air every sun of the same elevation is

@@ -142,7 +142,8 @@ pub const COLD_EVERY: usize = 2;
 /// from the multistart, every [`COLD_EVERY`]-th also from the multistart), then, unless
 /// `Cold`, backward from the last time to the first, each from the better cycle of the next
 /// time (the last from the first time's, the day being periodic), keeping at each time the
-/// better of the two. Last, each lit time is solved once more from the image of another
+/// better of the two (from that cycle alone, [`CycleSolver::solve_from`]: the first pass has
+/// tried the other starts at each time). Last, each lit time is solved once more from the image of another
 /// time's cycle when a symmetry of the problem maps that time's problem onto its own
 /// ([`CycleSolver::image`]: on a day with the wind along the meridian the morning and evening
 /// suns are mirror images, and without wind every sun of the same elevation is a turned
@@ -221,7 +222,7 @@ fn chain<S: CycleSolver>(
                 continue;
             }
             let from = best[from_i].1.clone();
-            let (sum, next) = solver.solve(&when, Some(&from))?;
+            let (sum, next) = solver.solve_from(&when, &from)?;
             if solver.better(&sum, &best[i].0) {
                 best[i] = (sum, next);
                 if when.is_dark() {
@@ -245,7 +246,7 @@ fn chain<S: CycleSolver>(
                 })
                 .flatten();
             if let Some(w) = image {
-                let (sum, next) = solver.solve(&when, Some(&w))?;
+                let (sum, next) = solver.solve_from(&when, &w)?;
                 if solver.better(&sum, &best[i].0) {
                     best[i] = (sum, next);
                 }
