@@ -137,7 +137,7 @@ fn grid(s: AtlasSettings) -> Vec<Condition> {
         AtlasSettings::Paper => (
             &[5.5, 6.5, 7.5, 9.5, 12.5, 15.5, 16.5, 17.5, 18.5, 19.5],
             &[0.0, 90.0, 180.0, 270.0],
-            &[0.0, 6.1, 9.7],
+            &[0.0, 3.0, 6.1, 9.7, 13.0],
             &[0.22],
         ),
         AtlasSettings::Companion => (

@@ -237,6 +237,8 @@ mod tests {
         assert!(across.image(&cycle, &morning, &evening).is_none());
         // Without wind any sun of the same elevation is a turned image.
         let (_, calm) = across.solve(&at(7.0, false), None).unwrap();
-        assert!(across.image(&calm, &at(7.0, false), &at(17.0, false)).is_some());
+        assert!(across
+            .image(&calm, &at(7.0, false), &at(17.0, false))
+            .is_some());
     }
 }

@@ -256,6 +256,16 @@ fn par_map<T: Sync, R: Send>(
     Ok(pool.install(|| items.par_iter().map(f).collect()))
 }
 
+/// `f` over `items`, in parallel on the current rayon pool when `par`.
+fn map_in<T: Sync, R: Send>(par: bool, items: &[T], f: impl Fn(&T) -> R + Sync + Send) -> Vec<R> {
+    use rayon::prelude::*;
+    if par && items.len() > 1 {
+        items.par_iter().map(f).collect()
+    } else {
+        items.iter().map(f).collect()
+    }
+}
+
 /// Ranking key: converged by objective, then nearly feasible by objective, then the least
 /// infeasible.
 fn rank_key(s: &CycleSolution) -> (u8, f64) {
@@ -337,40 +347,43 @@ pub fn solve_with_starts(
         let screen = strategy.screen_nodes;
         let coarse = screen >= 8 && screen < problem.ocp.nodes && circles.len() > strategy.refine;
         if coarse {
-            // Cycles at full M and circles on the coarse grid, all in parallel.
+            // Two branches side by side: the cycles at full M, and the circles on the coarse
+            // grid followed by the refinement of the chosen ones at full M. Idle threads of
+            // one branch take work from the other, so neither a long cycle solve nor the
+            // refinements run alone.
             let mut small = problem.clone();
             small.ocp.nodes = screen;
-            let jobs: Vec<(bool, &Candidate)> = cycles
-                .iter()
-                .map(|c| (true, *c))
-                .chain(circles.iter().map(|c| (false, *c)))
-                .collect();
-            let res = par_map(sqp.threads, &jobs, |(full, c)| {
-                if *full {
-                    solve_one(problem, sqp, c)
-                } else {
-                    solve_one(&small, sqp, c)
+            let refine = strategy.refine.max(1);
+            let circles_branch = |par: bool| -> Result<Vec<CycleSolution>, OptimError> {
+                let res = map_in(par, &circles, |c| solve_one(&small, sqp, c));
+                let mut screened = Vec::with_capacity(res.len());
+                for (i, r) in res.into_iter().enumerate() {
+                    screened.push((i, r?));
                 }
-            })?;
-            let mut screened = Vec::new();
-            for (i, ((full, _), r)) in jobs.iter().zip(res).enumerate() {
-                let r = r?;
-                if *full {
-                    sols.push(r);
-                } else {
-                    screened.push((i, r));
-                }
-            }
-            let chosen = pick_distinct(screened, strategy.refine.max(1));
-            let refined = par_map(sqp.threads, &chosen, |(i, s)| {
-                let label = format!("{} refined", jobs[*i].1.label);
-                let mut r = from_cycle(problem, sqp, s, &label)?;
-                r.iterations += s.iterations;
-                Ok::<_, OptimError>(r)
-            })?;
-            for r in refined {
+                let chosen = pick_distinct(screened, refine);
+                map_in(par, &chosen, |(i, s)| {
+                    let label = format!("{} refined", circles[*i].label);
+                    let mut r = from_cycle(problem, sqp, s, &label)?;
+                    r.iterations += s.iterations;
+                    Ok(r)
+                })
+                .into_iter()
+                .collect()
+            };
+            let cycles_branch = |par: bool| map_in(par, &cycles, |c| solve_one(problem, sqp, c));
+            let (from_cycles, from_circles) = if sqp.threads == 1 {
+                (cycles_branch(false), circles_branch(false))
+            } else {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(sqp.threads)
+                    .build()
+                    .map_err(|e| OptimError::BadSettings(format!("thread pool: {e}")))?;
+                pool.install(|| rayon::join(|| cycles_branch(true), || circles_branch(true)))
+            };
+            for r in from_cycles {
                 sols.push(r?);
             }
+            sols.extend(from_circles?);
         } else {
             let res = par_map(sqp.threads, &cands, |c| solve_one(problem, sqp, c))?;
             for r in res {
