@@ -8,7 +8,8 @@ use crate::mission::cycle::{
 use crate::optim::atlas::Key;
 use crate::optim::starts::{solve_with_starts, Seed, StartStrategy};
 use crate::optim::{
-    problem_with_sun, solve_cycle, CycleProblem, CycleSolution, Objective, OcpSettings, SqpSettings,
+    problem_with_sun, solve_cycle, CycleProblem, CycleSolution, Objective, OcpSettings, OptimError,
+    SqpSettings,
 };
 
 /// The optimiser behind the mission commands.
@@ -68,13 +69,20 @@ impl OptimSolver {
         &self.ocp
     }
 
-    /// The settings of one solve: the mission's, with the deadline of its time limit.
-    fn sqp_for_solve(&self) -> SqpSettings {
+    /// One solve of `when`'s problem by `solve`, with the mission's settings and the deadline
+    /// of its time limit.
+    fn run(
+        &self,
+        when: &CycleConditions,
+        solve: impl FnOnce(&CycleProblem, &SqpSettings) -> Result<CycleSolution, OptimError>,
+    ) -> Result<(CycleSummary, CycleSolution), MissionError> {
         let mut sqp = self.sqp.clone();
         if let Some(t) = self.scenario.solve.time_limit_s {
             sqp.deadline = Some(std::time::Instant::now() + std::time::Duration::from_secs_f64(t));
         }
-        sqp
+        let sol =
+            solve(&self.problem(when), &sqp).map_err(|e| MissionError::Optimiser(e.to_string()))?;
+        Ok((summarise(&sol), sol))
     }
 
     /// The cycle problem for `when`.
@@ -135,11 +143,7 @@ impl CycleSolver for OptimSolver {
         when: &CycleConditions,
         warm: Option<&CycleSolution>,
     ) -> Result<(CycleSummary, CycleSolution), MissionError> {
-        let problem = self.problem(when);
-        let sqp = self.sqp_for_solve();
-        let sol = solve_cycle(&problem, &sqp, warm)
-            .map_err(|e| MissionError::Optimiser(e.to_string()))?;
-        Ok((summarise(&sol), sol))
+        self.run(when, |problem, sqp| solve_cycle(problem, sqp, warm))
     }
 
     /// The one start `warm` ([`crate::optim::starts::StartStrategy::seeds_only`]).
@@ -148,15 +152,13 @@ impl CycleSolver for OptimSolver {
         when: &CycleConditions,
         warm: &CycleSolution,
     ) -> Result<(CycleSummary, CycleSolution), MissionError> {
-        let problem = self.problem(when);
-        let sqp = self.sqp_for_solve();
         let seeds = [Seed {
             label: "neighbour".into(),
             cycle: warm.clone(),
         }];
-        let sol = solve_with_starts(&problem, &sqp, &StartStrategy::seeds_only(), &seeds)
-            .map_err(|e| MissionError::Optimiser(e.to_string()))?;
-        Ok((summarise(&sol), sol))
+        self.run(when, |problem, sqp| {
+            solve_with_starts(problem, sqp, &StartStrategy::seeds_only(), &seeds)
+        })
     }
 
     /// The map of [`crate::optim::symmetry`] whose image of `from`'s problem is `to`'s (the

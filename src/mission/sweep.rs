@@ -162,7 +162,12 @@ fn chain<S: CycleSolver>(
     policy: WarmPolicy,
     tick: &(dyn Fn() + Sync),
 ) -> Result<Vec<CycleSummary>, MissionError> {
-    let when_at = |i: usize| conditions(site, times[i], with_wind);
+    // The conditions of each time, and whether it is dark, computed once.
+    let whens: Vec<CycleConditions> = times
+        .iter()
+        .map(|&t| conditions(site, t, with_wind))
+        .collect();
+    let dark_at: Vec<bool> = whens.iter().map(CycleConditions::is_dark).collect();
     let n = times.len();
     let mut best: Vec<(CycleSummary, S::Warm)> = Vec::with_capacity(n);
     // Index (into `best`) of the best dark cycle so far.
@@ -173,9 +178,9 @@ fn chain<S: CycleSolver>(
         }
     };
     for i in 0..n {
-        let when = when_at(i);
-        let neighbour_dark = i > 0 && when_at(i - 1).is_dark();
-        if let (true, Some(j)) = (when.is_dark(), dark) {
+        let when = &whens[i];
+        let neighbour_dark = i > 0 && dark_at[i - 1];
+        if let (true, Some(j)) = (dark_at[i], dark) {
             if neighbour_dark || policy == WarmPolicy::Cold {
                 best.push(best[j].clone());
                 tick();
@@ -186,18 +191,18 @@ fn chain<S: CycleSolver>(
             WarmPolicy::Neighbour | WarmPolicy::NeighbourFallback => best.last().map(|b| &b.1),
             WarmPolicy::Cold => None,
         };
-        let (mut sum, mut next) = solver.solve(&when, w)?;
+        let (mut sum, mut next) = solver.solve(when, w)?;
         let fallback = policy == WarmPolicy::NeighbourFallback && !sum.converged;
         // The multistart of a dark time has run already when a dark cycle is known.
-        let cold_known = when.is_dark() && dark.is_some();
+        let cold_known = dark_at[i] && dark.is_some();
         if w.is_some() && (fallback || (i % COLD_EVERY == 0 && !cold_known)) {
-            let (cold_sum, cold_next) = solver.solve(&when, None)?;
+            let (cold_sum, cold_next) = solver.solve(when, None)?;
             if solver.better(&cold_sum, &sum) {
                 (sum, next) = (cold_sum, cold_next);
             }
         }
         best.push((sum, next));
-        if when.is_dark() {
+        if dark_at[i] {
             keep_dark(&best, i, &mut dark);
         }
         tick();
@@ -206,7 +211,7 @@ fn chain<S: CycleSolver>(
         if let Some(j) = dark {
             let d = best[j].clone();
             for (i, b) in best.iter_mut().enumerate() {
-                if i != j && when_at(i).is_dark() && solver.better(&d.0, &b.0) {
+                if i != j && dark_at[i] && solver.better(&d.0, &b.0) {
                     *b = d.clone();
                 }
             }
@@ -215,17 +220,16 @@ fn chain<S: CycleSolver>(
     spread_dark(&mut best, dark);
     if policy != WarmPolicy::Cold && n > 1 {
         for i in (0..n).rev() {
-            let when = when_at(i);
             let from_i = (i + 1) % n;
-            if when.is_dark() && when_at(from_i).is_dark() {
+            if dark_at[i] && dark_at[from_i] {
                 tick();
                 continue;
             }
             let from = best[from_i].1.clone();
-            let (sum, next) = solver.solve_from(&when, &from)?;
+            let (sum, next) = solver.solve_from(&whens[i], &from)?;
             if solver.better(&sum, &best[i].0) {
                 best[i] = (sum, next);
-                if when.is_dark() {
+                if dark_at[i] {
                     keep_dark(&best, i, &mut dark);
                 }
             }
@@ -237,16 +241,15 @@ fn chain<S: CycleSolver>(
     // symmetry maps onto its own (the evening from the morning, say), when there is one.
     if n > 1 {
         for i in 0..n {
-            let when = when_at(i);
-            let image = (!when.is_dark())
+            let image = (!dark_at[i])
                 .then(|| {
                     (0..n)
-                        .filter(|&j| j != i && !when_at(j).is_dark())
-                        .find_map(|j| solver.image(&best[j].1, &when_at(j), &when))
+                        .filter(|&j| j != i && !dark_at[j])
+                        .find_map(|j| solver.image(&best[j].1, &whens[j], &whens[i]))
                 })
                 .flatten();
             if let Some(w) = image {
-                let (sum, next) = solver.solve_from(&when, &w)?;
+                let (sum, next) = solver.solve_from(&whens[i], &w)?;
                 if solver.better(&sum, &best[i].0) {
                     best[i] = (sum, next);
                 }

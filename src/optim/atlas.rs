@@ -424,9 +424,14 @@ impl Atlas {
         if !self.serves(problem) {
             return Vec::new();
         }
-        let key = Key::of(problem);
-        self.images_near(&key)
-            .into_iter()
+        Self::seeds_of(&self.images_near(&Key::of(problem)), k)
+    }
+}
+
+impl Atlas {
+    /// The first `k` of `near` ([`Atlas::images_near`]) as seeds, mapped onto the problem.
+    fn seeds_of(near: &[(f64, Symmetry, &Entry)], k: usize) -> Vec<Seed> {
+        near.iter()
             .take(k)
             .map(|(dist, sym, e)| {
                 let (cycle, _) = sym.cycle(&e.cycle());
@@ -442,9 +447,7 @@ impl Atlas {
             })
             .collect()
     }
-}
 
-impl Atlas {
     /// The entries' nearest images to `key`, nearest first, within [`MAX_SEED_DISTANCE`].
     fn images_near(&self, key: &Key) -> Vec<(f64, Symmetry, &Entry)> {
         let mut d: Vec<(f64, Symmetry, &Entry)> = self
@@ -481,8 +484,13 @@ impl Atlas {
         if !self.serves(problem) {
             return None;
         }
-        let ft = Key::of(problem).scaled();
-        let near = self.images_near(&Key::of(problem));
+        let key = Key::of(problem);
+        Self::blend_of(&key, &self.images_near(&key))
+    }
+
+    /// [`Atlas::interpolated`] for conditions `key` whose nearest images are `near`.
+    fn blend_of(key: &Key, near: &[(f64, Symmetry, &Entry)]) -> Option<Seed> {
+        let ft = key.scaled();
         let (d0, sa, a) = near.first()?;
         let (mut cur, _) = sa.cycle(&a.cycle());
         let mut fc = a.key.mapped(sa).scaled();
@@ -491,12 +499,9 @@ impl Atlas {
         for _ in 0..BLEND_STEPS {
             let mut best: Option<(f64, f64, CycleSolution, [f64; 6], f64)> = None;
             for (_, sb, b) in near.iter().skip(1).take(INTERPOLATION_CANDIDATES) {
-                let (cb, _) = sb.cycle(&b.cycle());
-                let ratio = cb.tf_s / cur.tf_s;
-                if cb.turn_sign != cur.turn_sign
-                    || cb.controls.len() != cur.controls.len()
-                    || !(1.0 / 1.5..=1.5).contains(&ratio)
-                {
+                // The geometry first (cheap), the mapped cycle only for a closer segment.
+                let ratio = b.tf_s / cur.tf_s;
+                if !(1.0 / 1.5..=1.5).contains(&ratio) {
                     continue;
                 }
                 let fb = b.key.mapped(sb).scaled();
@@ -511,7 +516,11 @@ impl Atlas {
                 }
                 let at: [f64; 6] = std::array::from_fn(|i| fc[i] + t * ab[i]);
                 let perp = (0..6).map(|i| (ft[i] - at[i]).powi(2)).sum::<f64>().sqrt();
-                if perp < dist - 1e-9 && best.as_ref().is_none_or(|x| perp < x.0) {
+                if perp >= dist - 1e-9 || best.as_ref().is_some_and(|x| perp >= x.0) {
+                    continue;
+                }
+                let (cb, _) = sb.cycle(&b.cycle());
+                if cb.turn_sign == cur.turn_sign && cb.controls.len() == cur.controls.len() {
                     best = Some((perp, t, cb, at, b.tf_s));
                 }
             }
@@ -535,10 +544,13 @@ impl Atlas {
     /// The starts this atlas gives a solve of `problem`: the `k` nearest images
     /// ([`Atlas::nearest`]) and, when `k > 0`, the blend of [`Atlas::interpolated`].
     pub fn starts(&self, problem: &CycleProblem, k: usize) -> Vec<Seed> {
-        let mut out = self.nearest(problem, k);
-        if k > 0 {
-            out.extend(self.interpolated(problem));
+        if k == 0 || !self.serves(problem) {
+            return Vec::new();
         }
+        let key = Key::of(problem);
+        let near = self.images_near(&key);
+        let mut out = Self::seeds_of(&near, k);
+        out.extend(Self::blend_of(&key, &near));
         out
     }
 }

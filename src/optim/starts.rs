@@ -240,20 +240,23 @@ fn solve_one(
     }
 }
 
+/// The multistart's own pool of `threads` workers (0: rayon's default).
+fn pool(threads: usize) -> Result<rayon::ThreadPool, OptimError> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| OptimError::BadSettings(format!("thread pool: {e}")))
+}
+
 fn par_map<T: Sync, R: Send>(
     threads: usize,
     items: &[T],
     f: impl Fn(&T) -> R + Sync + Send,
 ) -> Result<Vec<R>, OptimError> {
     if items.len() <= 1 || threads == 1 {
-        return Ok(items.iter().map(f).collect());
+        return Ok(map_in(false, items, f));
     }
-    use rayon::prelude::*;
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| OptimError::BadSettings(format!("thread pool: {e}")))?;
-    Ok(pool.install(|| items.par_iter().map(f).collect()))
+    Ok(pool(threads)?.install(|| map_in(true, items, f)))
 }
 
 /// `f` over `items`, in parallel on the current rayon pool when `par`.
@@ -374,11 +377,8 @@ pub fn solve_with_starts(
             let (from_cycles, from_circles) = if sqp.threads == 1 {
                 (cycles_branch(false), circles_branch(false))
             } else {
-                let pool = rayon::ThreadPoolBuilder::new()
-                    .num_threads(sqp.threads)
-                    .build()
-                    .map_err(|e| OptimError::BadSettings(format!("thread pool: {e}")))?;
-                pool.install(|| rayon::join(|| cycles_branch(true), || circles_branch(true)))
+                pool(sqp.threads)?
+                    .install(|| rayon::join(|| cycles_branch(true), || circles_branch(true)))
             };
             for r in from_cycles {
                 sols.push(r?);
