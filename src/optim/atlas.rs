@@ -596,19 +596,41 @@ pub const BUILTIN: [(&str, &str); 2] = [
     ),
 ];
 
-/// The shipped atlas that serves `problem` (same aircraft and `M`), parsed once; `None` when
-/// none does (then the solve runs without atlas entries).
+/// What an atlas file says it serves: read without its entries, to pick the one shipped
+/// atlas to parse.
+#[derive(Deserialize)]
+struct Header {
+    format: u32,
+    aircraft: String,
+    nodes: usize,
+}
+
+/// The shipped atlas that serves `problem` (same aircraft and `M`), parsed once when first
+/// asked for (the others are never parsed); `None` when none does (then the solve runs
+/// without atlas entries).
 pub fn builtin_for(problem: &CycleProblem) -> Option<&'static Atlas> {
-    static PARSED: std::sync::OnceLock<Vec<Atlas>> = std::sync::OnceLock::new();
-    let all = PARSED.get_or_init(|| {
+    static HEADERS: std::sync::OnceLock<Vec<Option<Header>>> = std::sync::OnceLock::new();
+    static PARSED: [std::sync::OnceLock<Option<Atlas>>; BUILTIN.len()] =
+        [const { std::sync::OnceLock::new() }; BUILTIN.len()];
+    let headers = HEADERS.get_or_init(|| {
         BUILTIN
             .iter()
-            .filter_map(|(_, text)| serde_json::from_str::<Atlas>(text).ok())
-            .filter(|a| a.format == FORMAT && a.entries.iter().all(|e| e.is_consistent(a.nodes)))
+            .map(|(_, text)| serde_json::from_str::<Header>(text).ok())
             .collect()
     });
-    all.iter()
-        .find(|a| a.serves(problem) && !a.entries.is_empty())
+    let fp = fingerprint(&problem.model.aircraft);
+    let i = headers.iter().position(|h| {
+        h.as_ref()
+            .is_some_and(|h| h.format == FORMAT && h.nodes == problem.ocp.nodes && h.aircraft == fp)
+    })?;
+    PARSED[i]
+        .get_or_init(|| {
+            serde_json::from_str::<Atlas>(BUILTIN[i].1)
+                .ok()
+                .filter(|a| a.entries.iter().all(|e| e.is_consistent(a.nodes)))
+                .filter(|a| !a.entries.is_empty())
+        })
+        .as_ref()
 }
 
 /// The starts of the shipped atlas that serves `problem` ([`builtin_for`], [`Atlas::starts`]:
@@ -631,6 +653,33 @@ mod tests {
         b.mass_kg += 0.1;
         assert_eq!(fingerprint(&a), fingerprint(&Aircraft::paper()));
         assert_ne!(fingerprint(&a), fingerprint(&b));
+    }
+
+    #[test]
+    fn each_shipped_atlas_is_whole_and_serves_its_own_node_count_only() {
+        use crate::physics::wind::{WindField, WindProfile};
+        let ac = Aircraft::paper();
+        let problem = |nodes: usize| {
+            let mut ocp = super::super::OcpSettings::for_aircraft(&ac);
+            ocp.nodes = nodes;
+            let wind = WindField::new(WindProfile::PowerLaw {
+                v_ref_mps: 8.0,
+                h_ref_m: 20.0,
+                exponent: 0.25,
+            });
+            let sun = crate::physics::sun::paper_sun(45.0, 180.0, 18.0);
+            super::super::problem_with_sun(ac, wind, &sun, 1.0, ocp)
+        };
+        for (name, text) in BUILTIN {
+            let a: Atlas = serde_json::from_str(text).expect(name);
+            let checked = Atlas::from_text(name, text, &ac, a.nodes).expect(name);
+            assert!(!checked.entries.is_empty(), "{name}");
+            // The lazily parsed one for its M is this file.
+            let got = builtin_for(&problem(a.nodes)).expect(name);
+            assert_eq!(got.entries.len(), a.entries.len(), "{name}");
+            assert_eq!(got.nodes, a.nodes);
+        }
+        assert!(builtin_for(&problem(37)).is_none());
     }
 
     #[test]
