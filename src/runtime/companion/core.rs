@@ -2273,8 +2273,8 @@ fn plan_band_m(p: &Plan) -> Option<(f64, f64)> {
     (lo.is_finite() && hi.is_finite() && hi > lo).then_some((lo, hi))
 }
 
-/// `DS_WMOD`: 0 the configured shape (not identified), 1 a fitted power law, 2 a fitted
-/// log law (flown as its power-law equivalent over the band).
+/// `DS_WMOD`: 0 not identified now (the last identified or the configured shape), 1 a
+/// fitted power law, 2 a fitted log law (flown as its power-law equivalent over the band).
 fn wind_model_code(w: &profile_fit::WindEstimate) -> u8 {
     match (w.fitted_exponent, w.model) {
         (false, _) => 0,

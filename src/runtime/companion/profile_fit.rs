@@ -48,8 +48,11 @@
 //! band's remembered samples against `min_log_height_spread`), the sample count against
 //! `min_samples`, and the precision `1 / (1 + (se_p / 0.02)^2)` with `se_p` from the
 //! curvature of `RSS(p)`. Without height spread it stays low whatever the sample count;
-//! below `trust_confidence` the configured `p` is kept and only `V_R` is fitted (weak prior
-//! on the configured `V_R`, `prior_weight` samples).
+//! below `trust_confidence` only `V_R` is fitted (weak prior on the configured `V_R`,
+//! `prior_weight` samples) with the last identified `p` (the power-law equivalent of a log
+//! law), or the configured `p` before any was identified: a fit whose confidence dips (old
+//! and new samples mixed after the wind changed, heights forgotten in a loiter) keeps the
+//! shape it knew rather than jumping back to the configuration.
 //!
 //! # Wind direction
 //! A forgetting mean of the unit vector of the FROM direction (MAVLink WIND convention).
@@ -108,7 +111,8 @@ pub struct WindEstimate {
     pub log_height_spread: f64,
     /// Effective number of remembered samples (shape memory, band).
     pub samples: f64,
-    /// True when the shape comes from the fit (otherwise the configured `p`).
+    /// True when the shape comes from the fit now (otherwise the last identified `p`, or the
+    /// configured one before any).
     pub fitted_exponent: bool,
     /// The model chosen by residual.
     pub model: FittedModel,
@@ -267,6 +271,8 @@ pub struct WindEstimator {
     band: Option<(f64, f64)>,
     total_weight: f64,
     kept: Option<Shape>,
+    /// The exponent of the last trusted estimate (the fallback below the trust threshold).
+    identified_p: Option<f64>,
     // Direction: forgotten sum of unit vectors (north, east).
     dir_n: f64,
     dir_e: f64,
@@ -414,6 +420,7 @@ impl WindEstimator {
             band: None,
             total_weight: 0.0,
             kept: None,
+            identified_p: None,
             dir_n: from_rad.cos() * 1e-3,
             dir_e: from_rad.sin() * 1e-3,
             accepted: 0,
@@ -702,12 +709,16 @@ impl WindEstimator {
                 (vr, shape.p, FittedModel::PowerLaw, 0.0)
             }
             (false, _) => {
+                let pf = self.identified_p.unwrap_or(p0);
                 let (vr, _) = scale_and_rss(&all, false, (self.prior_v_ref, w0), |h| {
-                    pow_shape(h, h_ref, p0)
+                    pow_shape(h, h_ref, pf)
                 });
-                (vr, p0, FittedModel::PowerLaw, 0.0)
+                (vr, pf, FittedModel::PowerLaw, 0.0)
             }
         };
+        if trusted && p.is_finite() {
+            self.identified_p = Some(p);
+        }
         self.cached = WindEstimate {
             v_ref_mps: if v_ref.is_finite() {
                 v_ref.max(0.0)
@@ -921,7 +932,9 @@ mod tests {
             if w.confidence < TRUST_HOLD_FRACTION * trust - 0.01 {
                 seen_below = true;
                 assert!(!w.fitted_exponent, "kept below the hold: {w:?}");
-                assert_eq!(w.exponent, 0.25);
+                // Untrusted, the estimate keeps the last identified exponent, not the
+                // configured 0.25.
+                assert!((w.exponent - 0.18).abs() < 0.03, "{w:?}");
                 break;
             }
         }
