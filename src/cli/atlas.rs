@@ -33,7 +33,7 @@ pub enum Command {
 /// Arguments of `dynsoar atlas build`.
 #[derive(clap::Args, Debug)]
 #[command(
-    after_help = "Examples:\n  nice -n 10 dynsoar atlas build --settings companion --threads 1\n  nice -n 10 dynsoar atlas build --settings paper --threads 1\n\nThe grid (solar hours of day 180 at 45 deg N, wind directions, wind speeds at 20 m and\nexponents; for the companion also calm air under suns of days 80, 180 and 355) is fixed, so\nthe file is reproducible; rebuild the binary to ship a new file.\n\nTo raise the no-wind cycles alone, keeping every DS entry:\n  dynsoar atlas build --settings companion --threads 2 --rounds 2 \\\n      --from params/atlas/paper_glider_m40_companion.json --calm-only"
+    after_help = "Examples:\n  nice -n 10 dynsoar atlas build --settings companion --threads 1\n  nice -n 10 dynsoar atlas build --settings paper --threads 1\n\nThe grid (solar hours of day 180 at 45 deg N, wind directions, wind speeds at 20 m and\nexponents, and calm air under suns of days 80, 180 and 355) is fixed, so\nthe file is reproducible; rebuild the binary to ship a new file.\n\nTo raise the no-wind cycles alone, keeping every DS entry:\n  dynsoar atlas build --settings companion --threads 2 --rounds 2 \\\n      --from params/atlas/paper_glider_m40_companion.json --calm-only\n\nTo add the conditions of a widened grid, keeping every wind entry already shipped:\n  dynsoar atlas build --settings companion --threads 2 --rounds 1 \\\n      --from params/atlas/paper_glider_m40_companion.json --keep-earlier"
 )]
 pub struct BuildArgs {
     /// Which settings.
@@ -64,6 +64,11 @@ pub struct BuildArgs {
     /// cycles); every other entry is kept as the earlier atlas has it.
     #[arg(long, requires = "from")]
     pub calm_only: bool,
+    /// With `--from`: keep every wind entry of the earlier atlas as it is; only the conditions
+    /// it lacks and the calm-air ones are searched and continued (a grid widened without
+    /// moving the cycles already shipped).
+    #[arg(long, requires = "from", conflicts_with = "calm_only")]
+    pub keep_earlier: bool,
 }
 
 /// Arguments of `dynsoar atlas check`.
@@ -86,7 +91,7 @@ struct Condition {
     exponent: f64,
 }
 
-/// Days and solar hours at 45 deg N with calm-air entries only (the companion's). A calm
+/// Days and solar hours at 45 deg N with calm-air entries only. A calm
 /// cycle depends only on the sun's elevation and intensity (every azimuth is a turned
 /// image), and the low-sun cycles, which bank toward the sun, change most with the
 /// elevation, and more than in proportion with the intensity:
@@ -94,7 +99,7 @@ struct Condition {
 ///   33 deg;
 /// - day 80 (144.5 W, the equinox): 2.9-33 deg, about every 6 deg;
 /// - day 355 (148.0 W, near the perihelion): 0.8-21.6 deg (its noon), about every 3 deg.
-const COMPANION_CALM: [(f64, f64); 27] = [
+const CALM_SUNS: [(f64, f64); 27] = [
     (180.0, 4.4),
     (180.0, 4.5),
     (180.0, 4.7),
@@ -130,15 +135,14 @@ const NIGHT_HOUR: f64 = 1.3;
 
 /// The grid: solar hours of day 180 at 45 deg N (night once: the sun's azimuth does not
 /// matter there), wind directions, speeds at 20 m (calm air included: the no-wind cycles the
-/// DS plans are compared with) and exponents, then for the companion the calm-only suns of
-/// [`COMPANION_CALM`]. Its values lie between the round numbers a test set would use.
+/// DS plans are compared with) and exponents, then the calm-only suns of [`CALM_SUNS`].
 fn grid(s: AtlasSettings) -> Vec<Condition> {
     let (hours, dirs, speeds, exps): (&[f64], &[f64], &[f64], &[f64]) = match s {
         AtlasSettings::Paper => (
             &[5.5, 6.5, 7.5, 9.5, 12.5, 15.5, 16.5, 17.5, 18.5, 19.5],
             &[0.0, 90.0, 180.0, 270.0],
             &[0.0, 3.0, 6.1, 9.7, 13.0],
-            &[0.22],
+            &[0.22, 0.36],
         ),
         AtlasSettings::Companion => (
             &[5.3, 8.2, 11.7, 15.4, 18.7],
@@ -171,15 +175,19 @@ fn grid(s: AtlasSettings) -> Vec<Condition> {
             }
         }
     }
-    if s == AtlasSettings::Companion {
-        out.extend(COMPANION_CALM.iter().map(|&(day, hour)| Condition {
+    // (A calm sun the day's hours already have is not repeated.)
+    let extra: Vec<Condition> = CALM_SUNS
+        .iter()
+        .filter(|&&(day, hour)| !(day == 180.0 && hours.contains(&hour)))
+        .map(|&(day, hour)| Condition {
             day,
             hour,
             wind_from_deg: 0.0,
             v20_mps: 0.0,
             exponent: exps[0],
-        }));
-    }
+        })
+        .collect();
+    out.extend(extra);
     out
 }
 
@@ -205,6 +213,13 @@ fn ocp_of(s: AtlasSettings, ac: &aircraft::AircraftFile) -> OcpSettings {
 /// every calm condition, and with `calm_only` unset every condition the earlier atlas lacks.
 fn is_searched(has_earlier: bool, calm: bool, calm_only: bool) -> bool {
     calm || (!has_earlier && !calm_only)
+}
+
+/// Whether a grid condition keeps, through the continuation, what the search gave it: with
+/// `calm_only` every wind condition, with `keep_earlier` every wind condition the earlier
+/// atlas has.
+fn is_kept(has_earlier: bool, calm: bool, calm_only: bool, keep_earlier: bool) -> bool {
+    !calm && (calm_only || (keep_earlier && has_earlier))
 }
 
 fn problem_of(s: AtlasSettings, ac: &aircraft::AircraftFile, c: &Condition) -> CycleProblem {
@@ -272,7 +287,7 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
         None => None,
     };
     let this = format!(
-        "dynsoar atlas build --settings {label} --rounds {} --neighbours {}{}{}{}",
+        "dynsoar atlas build --settings {label} --rounds {} --neighbours {}{}{}{}{}",
         a.rounds,
         a.neighbours,
         a.limit.map(|n| format!(" --limit {n}")).unwrap_or_default(),
@@ -280,7 +295,12 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
             .as_ref()
             .map(|f| format!(" --from {}", f.display()))
             .unwrap_or_default(),
-        if a.calm_only { " --calm-only" } else { "" }
+        if a.calm_only { " --calm-only" } else { "" },
+        if a.keep_earlier {
+            " --keep-earlier"
+        } else {
+            ""
+        }
     );
     let info = BuildInfo {
         settings: label.into(),
@@ -424,7 +444,12 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
         let keys = &keys;
         let neighbours: Vec<Vec<(usize, Symmetry)>> = (0..keys.len())
             .map(|i| {
-                if a.calm_only && !keys[i].is_calm() {
+                if is_kept(
+                    earlier[i].is_some(),
+                    keys[i].is_calm(),
+                    a.calm_only,
+                    a.keep_earlier,
+                ) {
                     return Vec::new();
                 }
                 let mut d: Vec<(f64, usize, Symmetry)> = (0..keys.len())
@@ -493,20 +518,40 @@ mod tests {
     }
 
     #[test]
-    fn the_companion_calm_suns_span_three_intensities_and_stay_above_the_horizon() {
+    fn keep_earlier_continues_only_the_new_and_the_calm_conditions() {
+        // Calm: always continued.
+        for (has, calm_only, keep) in [
+            (true, false, true),
+            (true, true, false),
+            (false, false, false),
+        ] {
+            assert!(!is_kept(has, true, calm_only, keep));
+        }
+        // Wind: an earlier entry is kept with --keep-earlier, every one with --calm-only.
+        assert!(is_kept(true, false, false, true));
+        assert!(!is_kept(false, false, false, true));
+        assert!(is_kept(false, false, true, false));
+        assert!(!is_kept(true, false, false, false));
+    }
+
+    #[test]
+    fn the_calm_suns_span_three_intensities_and_stay_above_the_horizon() {
         let ac = aircraft::load_or_default(None).expect("embedded aircraft");
-        let calm: Vec<CycleProblem> = grid(AtlasSettings::Companion)
-            .iter()
-            .filter(|c| c.v20_mps == 0.0 && c.hour != NIGHT_HOUR)
-            .map(|c| problem_of(AtlasSettings::Companion, &ac, c))
-            .collect();
-        assert!(calm.iter().all(|p| p.sun_dir[2] > 0.0));
-        let i1: Vec<f64> = calm.iter().map(|p| p.i1_w).collect();
-        let (lo, hi) = i1
-            .iter()
-            .fold((f64::INFINITY, 0.0f64), |(l, h), &v| (l.min(v), h.max(v)));
-        // Aphelion to near the perihelion: about 7 % apart (eq. 2's eccentricity factor).
-        assert!(hi / lo > 1.06 && hi / lo < 1.08, "{lo} {hi}");
-        assert!(grid(AtlasSettings::Paper).iter().all(|c| c.day == 180.0));
+        for s in [AtlasSettings::Companion, AtlasSettings::Paper] {
+            let calm: Vec<CycleProblem> = grid(s)
+                .iter()
+                .filter(|c| c.v20_mps == 0.0 && c.hour != NIGHT_HOUR)
+                .map(|c| problem_of(s, &ac, c))
+                .collect();
+            assert!(calm.iter().all(|p| p.sun_dir[2] > 0.0));
+            let i1: Vec<f64> = calm.iter().map(|p| p.i1_w).collect();
+            let (lo, hi) = i1
+                .iter()
+                .fold((f64::INFINITY, 0.0f64), |(l, h), &v| (l.min(v), h.max(v)));
+            // Aphelion to near the perihelion: about 7 % apart (eq. 2's eccentricity factor).
+            assert!(hi / lo > 1.06 && hi / lo < 1.08, "{lo} {hi}");
+            // The windy conditions: day 180 only.
+            assert!(grid(s).iter().all(|c| c.day == 180.0 || c.v20_mps == 0.0));
+        }
     }
 }

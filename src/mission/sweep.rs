@@ -139,7 +139,8 @@ fn conditions(site: &DaySite, t: f64, with_wind: bool) -> CycleConditions {
 pub const COLD_EVERY: usize = 2;
 
 /// One chain of solves through `times`: forward, each time from its neighbour (the first
-/// from the multistart, every [`COLD_EVERY`]-th also from the multistart), then, unless
+/// from the multistart, every [`COLD_EVERY`]-th also from the multistart, or, when a symmetry
+/// maps an earlier lit time's problem onto its own, from that time's mapped cycle), then, unless
 /// `Cold`, backward from the last time to the first, each from the better cycle of the next
 /// time (the last from the first time's, the day being periodic), keeping at each time the
 /// better of the two (from that cycle alone, [`CycleSolver::solve_from`]: the first pass has
@@ -196,7 +197,20 @@ fn chain<S: CycleSolver>(
         // The multistart of a dark time has run already when a dark cycle is known.
         let cold_known = dark_at[i] && dark.is_some();
         if w.is_some() && (fallback || (i % COLD_EVERY == 0 && !cold_known)) {
-            let (cold_sum, cold_next) = solver.solve(when, None)?;
+            // A time that is the image of an earlier lit one (the evening of a morning the
+            // pass has solved, with its multistart) starts from that time's mapped cycle
+            // instead of a multistart of its own.
+            let image = (!fallback && !dark_at[i])
+                .then(|| {
+                    (0..i)
+                        .filter(|&j| !dark_at[j])
+                        .find_map(|j| solver.image(&best[j].1, &whens[j], when))
+                })
+                .flatten();
+            let (cold_sum, cold_next) = match &image {
+                Some(m) => solver.solve_from(when, m)?,
+                None => solver.solve(when, None)?,
+            };
             if solver.better(&cold_sum, &sum) {
                 (sum, next) = (cold_sum, cold_next);
             }
@@ -427,8 +441,11 @@ mod tests {
     }
 
     /// Lit cycles worth the sun's elevation, or 10 W more from a mirrored start; the times
-    /// `t` and `24 - t` are each other's images.
-    struct Mirrored;
+    /// `t` and `24 - t` are each other's images. It records the times of its multistarts.
+    #[derive(Default)]
+    struct Mirrored {
+        cold_at: std::sync::Mutex<Vec<f64>>,
+    }
 
     impl CycleSolver for Mirrored {
         type Warm = (f64, bool);
@@ -437,6 +454,9 @@ mod tests {
             when: &CycleConditions,
             warm: Option<&(f64, bool)>,
         ) -> Result<(CycleSummary, (f64, bool)), MissionError> {
+            if warm.is_none() {
+                self.cold_at.lock().unwrap().push(when.solar_time_h);
+            }
             let bonus = if warm.is_some_and(|w| w.1) { 10.0 } else { 0.0 };
             let p = when.sun.elevation_rad().to_degrees() + bonus;
             Ok((summary(p), (p, false)))
@@ -458,15 +478,8 @@ mod tests {
         let tick = || {
             ticks.fetch_add(1, Ordering::SeqCst);
         };
-        let sweep = day_sweep(
-            &Mirrored,
-            &site,
-            &times,
-            false,
-            WarmPolicy::Neighbour,
-            &tick,
-        )
-        .unwrap();
+        let solver = Mirrored::default();
+        let sweep = day_sweep(&solver, &site, &times, false, WarmPolicy::Neighbour, &tick).unwrap();
         assert_eq!(
             ticks.load(Ordering::SeqCst),
             solves_per_chain(times.len(), WarmPolicy::Neighbour)
@@ -479,5 +492,10 @@ mod tests {
             let expect = if p.solar_time_h == 12.0 { 0.0 } else { 10.0 };
             assert!((gain - expect).abs() < 1e-9, "{} h: {gain}", p.solar_time_h);
         }
+        // The afternoon, the image of the morning the forward pass has solved, runs no
+        // multistart of its own; the morning runs one every other hour.
+        let cold = solver.cold_at.lock().unwrap().clone();
+        assert!(cold.iter().all(|&t| t <= 12.0 || t >= 20.0), "{cold:?}");
+        assert!(cold.contains(&6.0) && cold.contains(&8.0), "{cold:?}");
     }
 }
