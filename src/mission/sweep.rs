@@ -178,6 +178,15 @@ fn chain<S: CycleSolver>(
             *dark = Some(i);
         }
     };
+    // The image, for lit time `i`, of the cycle of the first other lit time in `js` whose
+    // problem a symmetry maps onto `i`'s.
+    let image_of = |best: &Vec<(CycleSummary, S::Warm)>, i: usize, js: std::ops::Range<usize>| {
+        if dark_at[i] {
+            return None;
+        }
+        js.filter(|&j| j != i && !dark_at[j])
+            .find_map(|j| solver.image(&best[j].1, &whens[j], &whens[i]))
+    };
     for i in 0..n {
         let when = &whens[i];
         let neighbour_dark = i > 0 && dark_at[i - 1];
@@ -200,13 +209,7 @@ fn chain<S: CycleSolver>(
             // A time that is the image of an earlier lit one (the evening of a morning the
             // pass has solved, with its multistart) starts from that time's mapped cycle
             // instead of a multistart of its own.
-            let image = (!fallback && !dark_at[i])
-                .then(|| {
-                    (0..i)
-                        .filter(|&j| !dark_at[j])
-                        .find_map(|j| solver.image(&best[j].1, &whens[j], when))
-                })
-                .flatten();
+            let image = (!fallback).then(|| image_of(&best, i, 0..i)).flatten();
             let (cold_sum, cold_next) = match &image {
                 Some(m) => solver.solve_from(when, m)?,
                 None => solver.solve(when, None)?,
@@ -255,14 +258,7 @@ fn chain<S: CycleSolver>(
     // symmetry maps onto its own (the evening from the morning, say), when there is one.
     if n > 1 {
         for i in 0..n {
-            let image = (!dark_at[i])
-                .then(|| {
-                    (0..n)
-                        .filter(|&j| j != i && !dark_at[j])
-                        .find_map(|j| solver.image(&best[j].1, &whens[j], &whens[i]))
-                })
-                .flatten();
-            if let Some(w) = image {
+            if let Some(w) = image_of(&best, i, 0..n) {
                 let (sum, next) = solver.solve_from(&whens[i], &w)?;
                 if solver.better(&sum, &best[i].0) {
                     best[i] = (sum, next);

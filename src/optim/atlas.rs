@@ -412,7 +412,12 @@ impl Atlas {
 
     /// Whether this atlas serves `problem` (same aircraft and `M`).
     pub fn serves(&self, problem: &CycleProblem) -> bool {
-        self.nodes == problem.ocp.nodes && self.aircraft == fingerprint(&problem.model.aircraft)
+        serves(
+            &self.aircraft,
+            self.nodes,
+            &fingerprint(&problem.model.aircraft),
+            problem,
+        )
     }
 
     /// The `k` entries nearest to `problem`'s conditions within [`MAX_SEED_DISTANCE`],
@@ -596,6 +601,12 @@ pub const BUILTIN: [(&str, &str); 2] = [
     ),
 ];
 
+/// Whether an atlas built for the aircraft fingerprint `aircraft` and `nodes` serves
+/// `problem`, whose aircraft's fingerprint is `problem_fp`.
+fn serves(aircraft: &str, nodes: usize, problem_fp: &str, problem: &CycleProblem) -> bool {
+    nodes == problem.ocp.nodes && aircraft == problem_fp
+}
+
 /// What an atlas file says it serves: read without its entries, to pick the one shipped
 /// atlas to parse.
 #[derive(Deserialize)]
@@ -621,13 +632,13 @@ pub fn builtin_for(problem: &CycleProblem) -> Option<&'static Atlas> {
     let fp = fingerprint(&problem.model.aircraft);
     let i = headers.iter().position(|h| {
         h.as_ref()
-            .is_some_and(|h| h.format == FORMAT && h.nodes == problem.ocp.nodes && h.aircraft == fp)
+            .is_some_and(|h| h.format == FORMAT && serves(&h.aircraft, h.nodes, &fp, problem))
     })?;
     PARSED[i]
         .get_or_init(|| {
-            serde_json::from_str::<Atlas>(BUILTIN[i].1)
+            let (name, text) = BUILTIN[i];
+            Atlas::from_text(name, text, &problem.model.aircraft, problem.ocp.nodes)
                 .ok()
-                .filter(|a| a.entries.iter().all(|e| e.is_consistent(a.nodes)))
                 .filter(|a| !a.entries.is_empty())
         })
         .as_ref()
